@@ -1,0 +1,1 @@
+"""Likelihood families for relative differences and their ranking (thesis §4.3, Appendix A)."""

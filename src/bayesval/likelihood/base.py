@@ -1,0 +1,148 @@
+"""The contract every likelihood family fulfils (thesis §4.3, §4.4, Appendix A).
+
+A family says all the hypothesis code needs to know about it, so that code never branches on a
+family's name:
+
+* how to **fit** it to data (maximum likelihood, for the ranking of §4.3 / Eq. 4.2),
+* its **statistical model** for the hypothesis tests (§4.4): which parameter is the *location
+  parameter* θ_l as the thesis defines it (``location``), which nuisance parameters are held
+  constant at values computed from the data (``constants``), which are unknown with a prior
+  (``nuisance_priors``), and how θ_l and the nuisance map onto the family's native parameters;
+* the same model in two forms, NumPy (``loglike``, for quadrature and bridge sampling) and PyMC
+  (``pymc_dist``, for NUTS and posterior predictive sampling), which must agree to float precision;
+* the alternative parameterisation by the expected value E[y] (thesis §6.3, future work):
+  ``parameterisation="mean"`` makes θ the mean of the distribution instead of its location.
+
+Shapes: ``y`` is a 1-D array of observations; ``theta`` and each nuisance value are arrays that
+broadcast against each other (a grid, or a vector of posterior draws); ``loglike`` sums over ``y``
+and returns the broadcast shape.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+import numpy as np
+from scipy import stats
+
+Parameterisation = Literal["location", "mean"]
+
+
+@dataclass(frozen=True)
+class Prior:
+    """Prior of one nuisance parameter: ``uniform(lower, upper)`` or ``halfnormal(scale)``.
+
+    ``lower``/``upper`` are also the parameter's admissible bounds (used by quadrature and by the
+    diagnostic that flags posterior mass piled against a prior bound).
+    """
+
+    kind: Literal["uniform", "halfnormal"]
+    lower: float = 0.0
+    upper: float = np.inf
+    scale: float = 1.0
+
+    def logpdf(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if self.kind == "uniform":
+            return stats.uniform(self.lower, self.upper - self.lower).logpdf(x)
+        return stats.halfnorm(scale=self.scale).logpdf(x)
+
+    def pymc(self, name: str):
+        """Create this prior as a PyMC random variable (call inside a ``pm.Model`` context)."""
+        import pymc as pm
+
+        if self.kind == "uniform":
+            return pm.Uniform(name, lower=self.lower, upper=self.upper)
+        return pm.HalfNormal(name, sigma=self.scale)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Maximum-likelihood fit of a family: native scipy parameters and goodness of fit inputs."""
+
+    family: str
+    params: dict[str, float]      # keyword arguments of the scipy distribution, e.g. {"a":…, "loc":…}
+    loglik: float                 # Σ log pdf(y) at the fitted parameters
+    n_free: int                   # number of parameters actually estimated (for AIC/BIC)
+    fit_seconds: float
+
+
+class Family(ABC):
+    """A likelihood family, keyed by its scipy.stats name (Appendix A.1)."""
+
+    #: scipy.stats name, e.g. "beta", "laplace_asymmetric".
+    name: ClassVar[str]
+    #: the scipy.stats distribution object.
+    scipy_dist: ClassVar[stats.rv_continuous]
+    #: thesis name of the location parameter, e.g. "mu" (Beta mean, Eq. 5.2), "c" (triangular mode).
+    location: ClassVar[str]
+    #: one-line definition of θ_l and of the nuisance treatment, with the thesis equation.
+    location_doc: ClassVar[str]
+
+    # ----- fitting (§4.3) -------------------------------------------------------------------
+    @abstractmethod
+    def fit(self, y: np.ndarray) -> FitResult:
+        """Maximum-likelihood fit to ``y`` (raises on failure; the ranking skips and reports it)."""
+
+    def frozen(self, params: dict[str, float]):
+        """The frozen scipy distribution for fitted native ``params``."""
+        return self.scipy_dist(**params)
+
+    def support(self, params: dict[str, float]) -> tuple[float, float]:
+        """Support [a, b] of the distribution with native ``params``."""
+        return tuple(float(v) for v in self.frozen(params).support())
+
+    # ----- statistical model for hypothesis tests (§4.4, §4.5) ----------------------------
+    @abstractmethod
+    def constants(self, y: np.ndarray) -> dict[str, float]:
+        """Nuisance parameters held constant, computed from the data (e.g. σ = std(y), Eq. 5.2)."""
+
+    @abstractmethod
+    def nuisance_priors(self, y: np.ndarray) -> dict[str, Prior]:
+        """Unknown nuisance parameters and their priors (e.g. b, κ of Eq. 5.3); may be empty."""
+
+    @abstractmethod
+    def native(self, theta, nuisance: dict[str, np.ndarray], constants: dict[str, float],
+               parameterisation: Parameterisation = "location") -> dict[str, np.ndarray]:
+        """Map θ (location or mean) and nuisance onto native scipy keyword arguments (broadcast).
+
+        Where the combination is invalid (e.g. Beta σ ≥ √(μ(1−μ))), return NaN entries; ``loglike``
+        then gives −inf there.
+        """
+
+    def loglike(self, y: np.ndarray, theta, nuisance: dict[str, np.ndarray] | None = None,
+                constants: dict[str, float] | None = None,
+                parameterisation: Parameterisation = "location") -> np.ndarray:
+        """Σ_i log p(y_i | θ, nuisance) with NumPy/SciPy, broadcast over θ and nuisance."""
+        y = np.asarray(y, dtype=float)
+        nuisance = nuisance or {}
+        constants = self.constants(y) if constants is None else constants
+        theta = np.asarray(theta, dtype=float)
+        shape = np.broadcast_shapes(theta.shape, *(np.shape(v) for v in nuisance.values()))
+        kw = {k: np.broadcast_to(np.asarray(v, dtype=float), shape)[..., None]
+              for k, v in self.native(theta, nuisance, constants, parameterisation).items()}
+        with np.errstate(all="ignore"):
+            lp = self.scipy_dist.logpdf(y, **kw).sum(axis=-1)
+        return np.where(np.isfinite(lp), lp, -np.inf)
+
+    @abstractmethod
+    def pymc_dist(self, name: str, theta, nuisance: dict, constants: dict[str, float],
+                  parameterisation: Parameterisation = "location", observed=None):
+        """The PyMC counterpart with θ (a PyTensor variable) and nuisance variables; call inside a
+        ``pm.Model``. Must match :meth:`loglike` (tests compare them)."""
+
+    def sample(self, theta, nuisance: dict[str, np.ndarray], constants: dict[str, float], size: int,
+               rng: np.random.Generator, parameterisation: Parameterisation = "location") -> np.ndarray:
+        """Posterior-predictive draws: one row of ``size`` values per (θ, nuisance) entry."""
+        theta = np.asarray(theta, dtype=float)
+        shape = np.broadcast_shapes(theta.shape, *(np.shape(v) for v in nuisance.values()))
+        kw = {k: np.broadcast_to(np.asarray(v, dtype=float), shape)[..., None]
+              for k, v in self.native(theta, nuisance, constants, parameterisation).items()}
+        return self.scipy_dist.rvs(size=(*shape, size), random_state=rng, **kw)
+
+    def mean(self, theta, nuisance: dict[str, np.ndarray], constants: dict[str, float],
+             parameterisation: Parameterisation = "location") -> np.ndarray:
+        """E[y] for the given θ and nuisance (equals θ when ``parameterisation == "mean"``)."""
+        return self.scipy_dist.mean(**self.native(theta, nuisance, constants, parameterisation))
