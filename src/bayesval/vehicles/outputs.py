@@ -13,6 +13,9 @@ import xarray as xr
 
 AXLES = ("11", "12", "21", "22", "23")
 
+#: default fixed integration step [s] of both models (see the step-halving test).
+DEFAULT_DT = 0.01
+
 #: name -> (units, long name)
 VARIABLES: dict[str, tuple[str, str]] = {
     "steer": ("rad", "road-wheel steering angle delta"),

@@ -1,0 +1,3 @@
+"""`bayesval campaign` command (to be filled)."""
+
+from bayesval.cli._app import app  # noqa: F401

@@ -1,0 +1,26 @@
+"""The protocol a reference ("implementation") model fulfils; the campaign talks only to this."""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+import xarray as xr
+
+from bayesval.manoeuvres import Manoeuvre
+
+
+@runtime_checkable
+class ReferenceModel(Protocol):
+    """A reference model simulates a batch of samples of its uncertain parameters.
+
+    ``simulate`` returns a (sample, time) Dataset with every variable of
+    :data:`bayesval.vehicles.outputs.VARIABLES`, plus ``m_add1``, ``m_add2`` (sample) [kg] and the
+    ``failed``/``failure_reason`` flags, so that :meth:`DriveInputs.from_run` can feed the abstract model.
+    """
+
+    #: names of the per-sample parameters ``simulate`` accepts, e.g. ``{"payload_fraction"}``.
+    uncertain: frozenset[str]
+
+    def simulate(self, samples: dict[str, np.ndarray], manoeuvre: Manoeuvre, dt: float) -> xr.Dataset:
+        ...
