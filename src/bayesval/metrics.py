@@ -1,0 +1,363 @@
+"""Performance metrics of a simulated run (thesis §3.3), per sample, with stable keys.
+
+Every metric is computed from a (sample, time) run Dataset in the schema of
+:mod:`bayesval.vehicles.outputs`, vectorised over samples; a failed sample gives NaN.
+
+Conventions
+- Peaks are of |signal|, so a mirrored manoeuvre (δ → −δ) gives the same metrics.
+- Final value M_f: the signal at the end of the manoeuvre's plateau (the window in which δ is held
+  constant; for the 90° turn t2 = 12.5 s), or its last value when the manoeuvre has no plateau.
+- Times (peak, settling) are measured from the steering onset t_on, the last grid time at which δ is
+  still exactly 0 before it first departs from 0 (t0 = 2 s for the 90° turn).
+- Rise time, overshoot and settling time work on the normalised response z = y/M_f, over
+  [t_on, plateau end]; threshold crossings are located by linear interpolation between samples.
+
+Keys (Table 5.4 order first, :data:`METRIC_KEYS`; extra keys :data:`EXTRA_KEYS` follow)
+- ``peak_yaw_rate_tractor`` / ``_trailer`` [rad/s]: M_p = max |ψ̇_i|.
+- ``peak_lat_acc_tractor`` / ``_trailer`` [m/s²]: M_p = max |a_yi| (CoG, unit frame).
+- ``rearward_amplification`` [-]: RWA = max|a_y2| / max|a_y1| (Eq. 3.21).
+- ``rise_time_lat_acc_tractor`` / ``_trailer`` [s]: t_r, from 10 % to 90 % of M_f (§3.3).
+- ``peak_low_speed_offtracking`` [m]: the largest distance of the rearmost semitrailer-axle midpoint
+  from the path traced by the tractor's front-axle midpoint; in a steady turn this is R_f − R_r
+  (Eq. 3.22). The path is extended backwards along the initial vehicle axis (the vehicle drove
+  straight before t = 0) so that the start of the run does not count as off-tracking.
+- ``peak_time_<signal>`` [s]: t_p − t_on, time of max |y| (§3.3), refined between samples.
+- ``overshoot_<signal>`` [%]: M_OV = (y_p − y_f)/y_f · 100 % (Eq. 3.20), y_p the peak before the
+  plateau end in the direction of y_f.
+- ``settling_time_<signal>`` [s]: time from t_on after which |y − M_f| ≤ 2 % |M_f| up to the plateau end.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+from numba import njit, prange
+
+from bayesval.manoeuvres import Manoeuvre
+
+#: the eight metrics of the thesis, in the order of Table 5.4.
+METRIC_KEYS: tuple[str, ...] = (
+    "peak_yaw_rate_tractor", "peak_yaw_rate_trailer", "peak_lat_acc_tractor", "peak_lat_acc_trailer",
+    "rearward_amplification", "rise_time_lat_acc_tractor", "rise_time_lat_acc_trailer",
+    "peak_low_speed_offtracking",
+)
+
+#: signal name in metric keys -> run variable
+SIGNALS: dict[str, str] = {"yaw_rate_tractor": "yaw_rate1", "yaw_rate_trailer": "yaw_rate2",
+                           "lat_acc_tractor": "ay1", "lat_acc_trailer": "ay2"}
+
+#: band of the settling time, relative to |M_f| (§3.3: "usually 2 % or 5 %").
+SETTLING_BAND = 0.02
+
+EXTRA_KEYS: tuple[str, ...] = tuple(f"{kind}_{sig}" for kind in ("peak_time", "overshoot", "settling_time")
+                                    for sig in SIGNALS)
+
+UNITS: dict[str, str] = {
+    "peak_yaw_rate_tractor": "rad/s", "peak_yaw_rate_trailer": "rad/s",
+    "peak_lat_acc_tractor": "m/s^2", "peak_lat_acc_trailer": "m/s^2", "rearward_amplification": "1",
+    "rise_time_lat_acc_tractor": "s", "rise_time_lat_acc_trailer": "s", "peak_low_speed_offtracking": "m",
+    **{f"peak_time_{s}": "s" for s in SIGNALS}, **{f"overshoot_{s}": "%" for s in SIGNALS},
+    **{f"settling_time_{s}": "s" for s in SIGNALS},
+}
+
+
+# ---------------------------------------------------------------------------------------------
+# building blocks on (n, n_time) arrays
+
+
+def peak_abs(y: np.ndarray) -> np.ndarray:
+    """M_p = max_t |y| per row (NaN if the row has NaN)."""
+    return np.max(np.abs(y), axis=-1)
+
+
+def peak_time(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Time [s] of max |y| per row, refined between samples by the parabola through the largest
+    sample and its neighbours (NaN rows give NaN)."""
+    a = np.abs(y)
+    k = np.argmax(np.nan_to_num(a, nan=-1.0), axis=-1)
+    rows = np.arange(a.shape[0])
+    inner = (k > 0) & (k < a.shape[-1] - 1)
+    km, kp = np.clip(k - 1, 0, a.shape[-1] - 1), np.clip(k + 1, 0, a.shape[-1] - 1)
+    y0, y1, y2 = a[rows, km], a[rows, k], a[rows, kp]
+    curv = y0 - 2.0 * y1 + y2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shift = np.where(inner & (curv < 0), 0.5 * (y0 - y2) / curv, 0.0)
+    h = t[1] - t[0] if t.size > 1 else 0.0
+    out = t[k] + np.clip(shift, -0.5, 0.5) * h
+    return np.where(np.isnan(a).any(axis=-1), np.nan, out)
+
+
+def final_value(t: np.ndarray, y: np.ndarray, plateau: tuple[float, float] | None) -> np.ndarray:
+    """M_f per row: y at the end of the plateau (linear interpolation), else the last value."""
+    if plateau is None:
+        return y[:, -1].copy()
+    te = min(float(plateau[1]), float(t[-1]))
+    k = int(np.clip(np.searchsorted(t, te, side="right") - 1, 0, t.size - 2))
+    w = (te - t[k]) / (t[k + 1] - t[k])
+    return (1.0 - w) * y[:, k] + w * y[:, k + 1]
+
+
+def onset_index(steer: np.ndarray) -> np.ndarray:
+    """Index of the steering onset per row: the last sample with δ == 0 before δ first departs from 0
+    (0 if δ is never 0 at the start or is 0 throughout)."""
+    moving = steer != 0.0
+    first = np.argmax(moving, axis=-1)
+    return np.where(moving.any(axis=-1), np.maximum(first - 1, 0), 0)
+
+
+def first_crossing(t: np.ndarray, z: np.ndarray, level: float, start: np.ndarray, stop: int) -> np.ndarray:
+    """Per row, the first time in [t[start], t[stop]] at which z rises to ``level`` (linear
+    interpolation between samples); NaN if it never does."""
+    n_t = z.shape[-1]
+    idx = np.arange(n_t)
+    window = (idx[None, :] >= start[:, None]) & (idx[None, :] <= stop)
+    above = (z >= level) & window
+    k = np.argmax(above, axis=-1)
+    found = above[np.arange(z.shape[0]), k]
+    km = np.maximum(k - 1, 0)
+    rows = np.arange(z.shape[0])
+    z0, z1 = z[rows, km], z[rows, k]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where((k > start) & (z1 != z0), (level - z0) / (z1 - z0), 1.0)
+    tc = t[km] + frac * (t[k] - t[km])
+    tc = np.where(k > start, tc, t[k])
+    return np.where(found, tc, np.nan)
+
+
+def rise_time(t: np.ndarray, z: np.ndarray, start: np.ndarray, stop: int,
+              low: float = 0.1, high: float = 0.9) -> np.ndarray:
+    """t_r [s]: time for z = y/M_f to rise from ``low`` to ``high`` (10 %→90 %, §3.3)."""
+    t_low = first_crossing(t, z, low, start, stop)
+    t_high = first_crossing(t, z, high, start, stop)
+    return t_high - t_low
+
+
+def overshoot_percent(z: np.ndarray, start: np.ndarray, stop: int) -> np.ndarray:
+    """M_OV = (y_p − y_f)/y_f · 100 % (Eq. 3.20), with y_p the largest z over [start, stop]."""
+    idx = np.arange(z.shape[-1])
+    window = (idx[None, :] >= start[:, None]) & (idx[None, :] <= stop)
+    return (np.max(np.where(window, z, -np.inf), axis=-1) - 1.0) * 100.0
+
+
+def settling_time(t: np.ndarray, z: np.ndarray, start: np.ndarray, stop: int,
+                  band: float = SETTLING_BAND) -> np.ndarray:
+    """t_s [s] from t[start]: after it, |z − 1| ≤ ``band`` up to index ``stop`` (§3.3); the entry into
+    the band is located by linear interpolation of |z − 1|."""
+    n, n_t = z.shape
+    idx = np.arange(n_t)
+    window = (idx[None, :] >= start[:, None]) & (idx[None, :] <= stop)
+    err = np.abs(z - 1.0)
+    outside = (err > band) & window
+    any_out = outside.any(axis=-1)
+    last_out = n_t - 1 - np.argmax(outside[:, ::-1], axis=-1)
+    k = np.minimum(last_out, n_t - 2)
+    rows = np.arange(n)
+    e0, e1 = err[rows, k], err[rows, k + 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(e0 != e1, (e0 - band) / (e0 - e1), 0.0)
+    ts = t[k] + np.clip(frac, 0.0, 1.0) * (t[k + 1] - t[k]) - t[start]
+    ts = np.where(any_out, ts, 0.0)
+    ts = np.where(last_out >= stop, np.nan, ts)  # still outside the band at the end of the window
+    return np.where(np.isfinite(err[rows, stop]), ts, np.nan)
+
+
+@njit(cache=True, error_model="numpy")
+def _seg_dist2(qx, qy, ax, ay, bx, by):
+    dx = bx - ax
+    dy = by - ay
+    ll = dx * dx + dy * dy
+    u = 0.0
+    if ll > 0.0:
+        u = ((qx - ax) * dx + (qy - ay) * dy) / ll
+        u = min(1.0, max(0.0, u))
+    ex = ax + u * dx - qx
+    ey = ay + u * dy - qy
+    return ex * ex + ey * ey
+
+
+@njit(cache=True, error_model="numpy")
+def _last_at_most(s, lo, target):
+    """Largest index k >= lo with s[k] <= target (s ascending, s[lo] <= target)."""
+    hi = s.size - 1
+    if s[hi] <= target:
+        return hi
+    while hi - lo > 1:  # invariant: s[lo] <= target < s[hi]
+        mid = (lo + hi) // 2
+        if s[mid] <= target:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, error_model="numpy")
+def _distance_to_path(px, py, s, x, y, hint):
+    """Exact distance from (x, y) to the polyline (px, py) with arc length s, and the nearest segment.
+
+    Vertices are visited in order; from vertex j at distance d_j every path point within arc length
+    d_j − d* of it is at least d* away (|P(s) − P_j| ≤ s − s_j), so that stretch is skipped. ``hint``
+    (a segment likely to be close) gives the initial bound d*.
+    """
+    n_seg = px.size - 1
+    dstar = np.sqrt(_seg_dist2(x, y, px[hint], py[hint], px[hint + 1], py[hint + 1]))
+    best_j = hint
+    j = 0
+    while j < n_seg:
+        dj = np.sqrt((px[j] - x) ** 2 + (py[j] - y) ** 2)
+        dseg = np.sqrt(_seg_dist2(x, y, px[j], py[j], px[j + 1], py[j + 1]))
+        if dseg < dstar:
+            dstar = dseg
+            best_j = j
+        target = s[j] + (dj - dstar)
+        if target > s[j + 1]:
+            j = max(j + 1, min(_last_at_most(s, j + 1, target), n_seg))
+        else:
+            j += 1
+    return dstar, best_j
+
+
+@njit(cache=True, error_model="numpy")
+def _max_distance_one(px, py, s, qx, qy):
+    """max over the queries (qx, qy) of their distance to the polyline (px, py).
+
+    Each query is first tracked locally (descending from the previous query's nearest segment), which
+    gives an upper bound of its distance; then, in decreasing order of that bound, queries get the exact
+    distance (:func:`_distance_to_path`) until no remaining bound exceeds the best exact value.
+    """
+    n_seg = px.size - 1
+    nq = qx.size
+    bound = np.empty(nq)
+    seg = np.empty(nq, dtype=np.int64)
+    j = 0
+    for q in range(nq):
+        x = qx[q]
+        y = qy[q]
+        dj = _seg_dist2(x, y, px[j], py[j], px[j + 1], py[j + 1])
+        while j + 1 < n_seg:
+            dn = _seg_dist2(x, y, px[j + 1], py[j + 1], px[j + 2], py[j + 2])
+            if dn >= dj:
+                break
+            j += 1
+            dj = dn
+        while j > 0:
+            dn = _seg_dist2(x, y, px[j - 1], py[j - 1], px[j], py[j])
+            if dn >= dj:
+                break
+            j -= 1
+            dj = dn
+        bound[q] = np.sqrt(dj)
+        seg[q] = j
+    best = 0.0
+    exact = np.zeros(nq, dtype=np.bool_)
+    while True:
+        q = np.argmax(bound)
+        if bound[q] <= best:
+            break
+        if exact[q]:
+            best = bound[q]
+            break
+        d, _ = _distance_to_path(px, py, s, qx[q], qy[q], seg[q])
+        exact[q] = True
+        bound[q] = d
+        if d > best:
+            best = d
+    return best
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _max_distance(xf, yf, xr, yr, out):
+    n = xf.shape[0]
+    for i in prange(n):
+        ok = True
+        for k in range(xf.shape[1]):
+            if not (np.isfinite(xf[i, k]) and np.isfinite(yf[i, k]) and np.isfinite(xr[i, k])
+                    and np.isfinite(yr[i, k])):
+                ok = False
+                break
+        if not ok:
+            out[i] = np.nan
+            continue
+        # path: a straight lead-in behind the start along the initial vehicle axis, then the trace
+        ax = xf[i, 0] - xr[i, 0]
+        ay = yf[i, 0] - yr[i, 0]
+        length = np.sqrt(ax * ax + ay * ay)
+        m = xf.shape[1] + 1
+        px = np.empty(m)
+        py = np.empty(m)
+        if length > 0.0:
+            px[0] = xf[i, 0] - 2.0 * ax
+            py[0] = yf[i, 0] - 2.0 * ay
+        else:
+            px[0] = xf[i, 0]
+            py[0] = yf[i, 0]
+        px[1:] = xf[i]
+        py[1:] = yf[i]
+        s = np.empty(m)
+        s[0] = 0.0
+        for k in range(1, m):
+            s[k] = s[k - 1] + np.sqrt((px[k] - px[k - 1]) ** 2 + (py[k] - py[k - 1]) ** 2)
+        out[i] = _max_distance_one(px, py, s, xr[i], yr[i])
+
+
+def max_offtracking(xf: np.ndarray, yf: np.ndarray, xr: np.ndarray, yr: np.ndarray) -> np.ndarray:
+    """Peak low-speed off-tracking [m] per row: max over t of the distance of the rear point (xr, yr)
+    from the polyline traced by the front point (xf, yf), lead-in included (see module docstring)."""
+    arrs = [np.ascontiguousarray(a, dtype=float) for a in (xf, yf, xr, yr)]
+    out = np.empty(arrs[0].shape[0])
+    _max_distance(*arrs, out)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the Dataset API
+
+
+def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre) -> xr.Dataset:
+    """All metrics of a run, per sample: dims (sample,), one variable per key with ``units``.
+
+    ``run`` is a (sample, time) Dataset of :mod:`bayesval.vehicles.outputs`; ``manoeuvre`` supplies
+    the plateau window of the final value M_f. Failed samples (``run.failed``) give NaN.
+    """
+    t = run["time"].values
+    n = run.sizes["sample"]
+    failed = run["failed"].values.astype(bool) if "failed" in run else np.zeros(n, bool)
+    plateau = manoeuvre.plateau
+    stop = t.size - 1 if plateau is None else int(np.clip(np.searchsorted(t, plateau[1] + 1e-9) - 1, 0,
+                                                           t.size - 1))
+    start = onset_index(np.broadcast_to(run["steer"].values, (n, t.size)))
+    t_on = t[start]
+
+    values: dict[str, np.ndarray] = {}
+    peaks: dict[str, np.ndarray] = {}
+    for sig, var in SIGNALS.items():
+        y = np.asarray(run[var].values, dtype=float)
+        peaks[sig] = peak_abs(y)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = y / final_value(t, y, plateau)[:, None]
+        values[f"peak_time_{sig}"] = peak_time(t, y) - t_on
+        values[f"overshoot_{sig}"] = overshoot_percent(z, start, stop)
+        values[f"settling_time_{sig}"] = settling_time(t, z, start, stop)
+        if sig.startswith("lat_acc"):
+            values[f"rise_time_{sig}"] = rise_time(t, z, start, stop)
+
+    values["peak_yaw_rate_tractor"] = peaks["yaw_rate_tractor"]
+    values["peak_yaw_rate_trailer"] = peaks["yaw_rate_trailer"]
+    values["peak_lat_acc_tractor"] = peaks["lat_acc_tractor"]
+    values["peak_lat_acc_trailer"] = peaks["lat_acc_trailer"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        values["rearward_amplification"] = peaks["lat_acc_trailer"] / peaks["lat_acc_tractor"]
+    values["peak_low_speed_offtracking"] = max_offtracking(
+        run["x_front_axle"].values, run["y_front_axle"].values,
+        run["x_rear_axle"].values, run["y_rear_axle"].values)
+
+    ds = xr.Dataset(coords={"sample": run["sample"].values}, attrs={"manoeuvre": manoeuvre.name,
+                                                                   "model": run.attrs.get("model", "")})
+    for key in (*METRIC_KEYS, *EXTRA_KEYS):
+        v = np.where(failed, np.nan, values[key])
+        ds[key] = ("sample", v.astype(float), {"units": UNITS[key]})
+    return ds
+
+
+def metrics_dict(metrics: xr.Dataset, sample: int = 0) -> dict[str, float]:
+    """One sample's metrics as a plain ``{key: value}`` dict in SI units (the ``--json`` output)."""
+    return {k: float(metrics[k].values[sample]) for k in metrics.data_vars}

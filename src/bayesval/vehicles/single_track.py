@@ -1,0 +1,460 @@
+"""The abstract model: a nonlinear single-track tractor-semitrailer (thesis §3.2, Eqs. 3.1–3.19).
+
+Degrees of freedom and state (per sample)
+    X1, Y1 [m]   tractor CoG in the ground frame (x forward at t = 0, y to the left; origin at the
+                 tractor CoG at t = 0),
+    psi1 [rad]   tractor yaw angle,
+    vy1 [m/s]    tractor CoG lateral velocity in the tractor frame,
+    r1 [rad/s]   tractor yaw rate,
+    phi [rad]    articulation angle psi1 − psi2 (kept nonlinear: sin/cos of phi throughout),
+    r2 [rad/s]   semitrailer yaw rate.
+The tractor longitudinal speed vx1(t) is a prescribed input; the tractor's longitudinal equation
+(Eq. 3.10, first row) then only yields the driving force needed, and longitudinal tyre forces are
+neglected as in the thesis (§3.2.1).
+
+Equations
+    Newton–Euler per unit (Eqs. 3.4–3.11) with the accelerations of Eq. 3.9; the fifth wheel is a
+    rigid joint whose velocity/acceleration compatibility (Eqs. 3.16–3.18) gives the semitrailer
+    velocity (vx2, vy2) from (vx1, vy1, r1, phi, r2). The two coupling-force components are
+    eliminated with the semitrailer's translational equations, which leaves a symmetric 3×3 mass
+    matrix for (dvy1/dt, dr1/dt, dr2/dt) that is solved per stage (Eq. 3.19: dx/dt = f(x, u)).
+
+Tyres (Eqs. 3.12–3.15), sign convention
+    F_y,ij = −Ccy,ij · F_z,ij · s_y,ij with the slips of Eqs. 3.14/3.15,
+    s_y,11 = (vy1 + l11 r1)/vx1 − δ,  s_y,12 = (vy1 − l12 r1)/vx1,  s_y,2j = (vy2 − l2j r2)/vx2,
+    so a positive road-wheel angle δ gives a positive (leftward) front force and a left turn. The
+    front force acts in the wheel frame and is rotated by δ into the tractor frame (Eq. 3.6); its
+    longitudinal component is carried by the (unmodelled) drive force.
+
+Axle loads and added masses (§4.2)
+    With ``DriveInputs`` (from a reference run) the axle normal forces F_z(t) and the speed come from
+    the reference and the unit masses become m_i + m_add,i; yaw inertias are unchanged, as in the
+    thesis. Without inputs the loads are static: the semitrailer rests on the king pin and on its
+    tridem, which is statically indeterminate (§4.2), so the tridem is assumed to share its load
+    equally (resultant at the mean axle position); the king-pin load then loads the tractor at the
+    fifth wheel and the tractor's two axles follow from its equilibrium (:func:`static_axle_loads`).
+
+Integration: fixed-step RK4 (:mod:`bayesval.vehicles.integration`), compiled with numba and run in
+parallel over samples. A sample whose state becomes non-finite or whose articulation exceeds 90°
+(jackknife, outside the model's validity) is flagged with its reason; the others complete.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import fields
+
+import numpy as np
+import xarray as xr
+from numba import njit, prange
+
+from bayesval.errors import ParameterError
+from bayesval.manoeuvres import Manoeuvre
+from bayesval.vehicles.inputs import DriveInputs
+from bayesval.vehicles.integration import rk4_combine, stage_slopes, stage_times, to_stage_grid
+from bayesval.vehicles.outputs import AXLES, DEFAULT_DT, make_dataset
+from bayesval.vehicles.params import AbstractParams, G
+
+#: order of the parameter columns passed to the compiled kernel (the fields of AbstractParams).
+PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(AbstractParams))
+#: names of the state vector entries, in kernel order.
+STATE_NAMES: tuple[str, ...] = ("X1", "Y1", "psi1", "vy1", "r1", "phi", "r2")
+
+_N_STATE = 7
+# kernel output rows
+_OUT = ("yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation",
+        "x_front_axle", "y_front_axle", "x_rear_axle", "y_rear_axle")
+_FAIL_REASONS = {1: "state became non-finite", 2: "articulation angle exceeded 90 deg (jackknife)"}
+
+
+# ---------------------------------------------------------------------------------------------
+# right-hand side
+
+
+@njit(cache=True, error_model="numpy")
+def _rhs(y, delta, cd, u, du, fz, p, madd, dy):
+    """Eq. 3.19 for one sample: writes dx/dt into ``dy`` and returns (ay1, ay2) [m/s²].
+
+    y: state (STATE_NAMES); delta [rad] and cd = cos(delta); u = vx1 [m/s]; du = dvx1/dt [m/s²];
+    fz: 5 axle loads [N]; p: parameters in PARAM_NAMES order; madd: (m_add1, m_add2) [kg].
+    """
+    psi1 = y[2]
+    v1 = y[3]
+    r1 = y[4]
+    phi = y[5]
+    r2 = y[6]
+    m1 = p[0] + madd[0]
+    m2 = p[1] + madd[1]
+    izz1 = p[2]
+    izz2 = p[3]
+    l11 = p[4]
+    l12 = p[5]
+    l21 = p[6]
+    l22 = p[7]
+    l23 = p[8]
+    lc12 = p[9]
+    lc21 = p[10]
+
+    c = np.cos(phi)
+    s = np.sin(phi)
+    # fifth-wheel compatibility (Eq. 3.16): coupling-point velocity in the tractor frame is
+    # (u, w); rotated into the semitrailer frame and moved to its CoG.
+    w = v1 - lc12 * r1
+    u2 = u * c - w * s
+    v2 = u * s + w * c - lc21 * r2
+
+    # linear tyres, Eqs. 3.12-3.15 (sign convention: see module docstring)
+    f11 = -p[11] * fz[0] * ((v1 + l11 * r1) / u - delta)
+    f12 = -p[12] * fz[1] * ((v1 - l12 * r1) / u)
+    f21 = -p[13] * fz[2] * ((v2 - l21 * r2) / u2)
+    f22 = -p[14] * fz[3] * ((v2 - l22 * r2) / u2)
+    f23 = -p[15] * fz[4] * ((v2 - l23 * r2) / u2)
+    sf2 = f21 + f22 + f23
+    mf2 = f21 * l21 + f22 * l22 + f23 * l23
+
+    # semitrailer CoG acceleration (Eq. 3.17/3.18) = linear part in (dv1, dr1, dr2) + (e_u, e_v)
+    dphi = r1 - r2
+    e_u = du * c - (u * s + w * c) * dphi
+    e_v = du * s + (u * c - w * s) * dphi
+    # lateral coupling force on the tractor (tractor frame), known part; the coupling force follows
+    # from the semitrailer's translational equations (Eq. 3.11, rows 1-2).
+    qc = m2 * (s * (e_u - r2 * v2) - c * (e_v + r2 * u2)) + c * sf2
+
+    # symmetric mass matrix and right-hand side: tractor lateral, tractor yaw, semitrailer yaw
+    a11 = m1 + m2
+    a12 = -m2 * lc12
+    a13 = -m2 * c * lc21
+    a22 = izz1 + m2 * lc12 * lc12
+    a23 = m2 * lc12 * c * lc21
+    a33 = izz2 + m2 * lc21 * lc21
+    b1 = f11 * cd + f12 - m1 * r1 * u + qc
+    b2 = l11 * f11 * cd - l12 * f12 - lc12 * qc
+    b3 = lc21 * m2 * (e_v + r2 * u2) - lc21 * sf2 - mf2
+
+    # Cramer's rule on the symmetric 3x3 system
+    c11 = a22 * a33 - a23 * a23
+    c12 = a13 * a23 - a12 * a33
+    c13 = a12 * a23 - a13 * a22
+    c22 = a11 * a33 - a13 * a13
+    c23 = a12 * a13 - a11 * a23
+    c33 = a11 * a22 - a12 * a12
+    det = a11 * c11 + a12 * c12 + a13 * c13
+    dv1 = (c11 * b1 + c12 * b2 + c13 * b3) / det
+    dr1 = (c12 * b1 + c22 * b2 + c23 * b3) / det
+    dr2 = (c13 * b1 + c23 * b2 + c33 * b3) / det
+
+    cp = np.cos(psi1)
+    sp = np.sin(psi1)
+    dy[0] = u * cp - v1 * sp
+    dy[1] = u * sp + v1 * cp
+    dy[2] = r1
+    dy[3] = dv1
+    dy[4] = dr1
+    dy[5] = dphi
+    dy[6] = dr2
+    dv2 = c * dv1 - lc12 * c * dr1 - lc21 * dr2 + e_v
+    return dv1 + r1 * u, dv2 + r2 * u2
+
+
+@njit(cache=True, error_model="numpy")
+def rhs_single(y: np.ndarray, delta: float, u: float, du: float, fz: np.ndarray, p: np.ndarray,
+               madd: np.ndarray) -> np.ndarray:
+    """Compiled Eq. 3.19 for one sample, returning dx/dt (7,) (a thin wrapper of the batched kernel's
+    right-hand side, for per-sample integrators such as ``scipy.integrate.solve_ivp``)."""
+    dy = np.empty(_N_STATE)
+    _rhs(y, delta, np.cos(delta), u, du, fz, p, madd, dy)
+    return dy
+
+
+# ---------------------------------------------------------------------------------------------
+# batched kernel
+
+
+@njit(cache=True, error_model="numpy")
+def _write_outputs(out, i, k, y, ay1, ay2, p):
+    psi1 = y[2]
+    psi2 = psi1 - y[5]
+    out[0, i, k] = y[4]
+    out[1, i, k] = y[6]
+    out[2, i, k] = ay1
+    out[3, i, k] = ay2
+    out[4, i, k] = y[5]
+    out[5, i, k] = y[0] + p[4] * np.cos(psi1)
+    out[6, i, k] = y[1] + p[4] * np.sin(psi1)
+    xc = y[0] - p[9] * np.cos(psi1)
+    yc = y[1] - p[9] * np.sin(psi1)
+    out[7, i, k] = xc - (p[10] + p[8]) * np.cos(psi2)
+    out[8, i, k] = yc - (p[10] + p[8]) * np.sin(psi2)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _integrate(params, steer, cos_steer, vx, dvx, fz, madd, h, out, fail_code, fail_step):
+    """RK4 over samples in parallel.
+
+    params (n|1, 16); steer, cos_steer (M,): δ and cos δ on the stage grid (M = 2N + 1);
+    vx, dvx (n|1, M|1); fz (n|1, 5, M|1) (one column: constant in time); madd (n|1, 2);
+    out (9, n, N + 1) is filled; fail_code/fail_step (n,) receive the failure flags.
+    """
+    n = out.shape[1]
+    for i in prange(n):
+        ii = np.int64(i)  # prange indices are unsigned; mixing with signed ints would give floats
+        _integrate_one(ii, params[min(ii, params.shape[0] - 1)], steer, cos_steer,
+                       vx[min(ii, vx.shape[0] - 1)], dvx[min(ii, dvx.shape[0] - 1)],
+                       fz[min(ii, fz.shape[0] - 1)], madd[min(ii, madd.shape[0] - 1)], h, out,
+                       fail_code, fail_step)
+
+
+@njit(cache=True, error_model="numpy")
+def _integrate_one(i, p, steer, cos_steer, vx, dvx, fz, ma, h, out, fail_code, fail_step):
+    """RK4 for sample ``i`` (vx, dvx (M,), fz (5, M) of this sample); see :func:`_integrate`."""
+    n_t = out.shape[2]
+    tv = 1 if vx.shape[0] > 1 else 0  # inputs constant in time are passed with one column
+    tz = 1 if fz.shape[1] > 1 else 0
+    y = np.zeros(_N_STATE)
+    ys = np.empty(_N_STATE)
+    k1 = np.empty(_N_STATE)
+    k2 = np.empty(_N_STATE)
+    k3 = np.empty(_N_STATE)
+    k4 = np.empty(_N_STATE)
+    fzs = np.empty(5)
+    failed_at = -1
+    for k in range(n_t):
+        j = 2 * k
+        for a in range(5):
+            fzs[a] = fz[a, j * tz]
+        ay1, ay2 = _rhs(y, steer[j], cos_steer[j], vx[j * tv], dvx[j * tv], fzs, p, ma, k1)
+        _write_outputs(out, i, k, y, ay1, ay2, p)
+        if k == n_t - 1:
+            break
+        for a in range(5):
+            fzs[a] = fz[a, (j + 1) * tz]
+        for a in range(_N_STATE):
+            ys[a] = y[a] + 0.5 * h * k1[a]
+        _rhs(ys, steer[j + 1], cos_steer[j + 1], vx[(j + 1) * tv], dvx[(j + 1) * tv], fzs, p, ma, k2)
+        for a in range(_N_STATE):
+            ys[a] = y[a] + 0.5 * h * k2[a]
+        _rhs(ys, steer[j + 1], cos_steer[j + 1], vx[(j + 1) * tv], dvx[(j + 1) * tv], fzs, p, ma, k3)
+        for a in range(5):
+            fzs[a] = fz[a, (j + 2) * tz]
+        for a in range(_N_STATE):
+            ys[a] = y[a] + h * k3[a]
+        _rhs(ys, steer[j + 2], cos_steer[j + 2], vx[(j + 2) * tv], dvx[(j + 2) * tv], fzs, p, ma, k4)
+        rk4_combine(y, k1, k2, k3, k4, h, y)
+        finite = True
+        for a in range(_N_STATE):
+            if not np.isfinite(y[a]):
+                finite = False
+        if not finite:
+            fail_code[i] = 1
+            failed_at = k + 1
+        elif abs(y[5]) > 0.5 * np.pi:
+            fail_code[i] = 2
+            failed_at = k + 1
+        if failed_at >= 0:
+            fail_step[i] = failed_at
+            for kk in range(failed_at, n_t):
+                for r in range(out.shape[0]):
+                    out[r, i, kk] = np.nan
+            break
+
+
+# ---------------------------------------------------------------------------------------------
+# public API
+
+
+def static_axle_loads(params: AbstractParams, *, per_sample: dict[str, np.ndarray] | None = None,
+                      m_add: np.ndarray | None = None) -> np.ndarray:
+    """Static axle normal forces [N], shape (n, 5) in ``AXLES`` order (n = 1 without per-sample values).
+
+    Semitrailer: king-pin load F_k and tridem load with equal sharing (the semitrailer is statically
+    indeterminate, §4.2), i.e. the tridem resultant at l̄ = (l21 + l22 + l23)/3 behind the CoG:
+    F_k = m2 g l̄/(lc21 + l̄), F_2j = m2 g lc21/(3 (lc21 + l̄)). Tractor: vertical and pitch equilibrium
+    with F_k acting at the fifth wheel, F_11 = (m1 g l12 + F_k (l12 − lc12))/(l11 + l12),
+    F_12 = m1 g + F_k − F_11. Masses include ``m_add`` (n, 2) [kg] if given. The loads sum to (m1 + m2) g.
+    """
+    cols = _param_matrix(params, per_sample, None)
+    get = {name: cols[:, j] for j, name in enumerate(PARAM_NAMES)}
+    m1, m2 = get["m1"], get["m2"]
+    if m_add is not None:
+        m1 = m1 + m_add[:, 0]
+        m2 = m2 + m_add[:, 1]
+    lbar = (get["l21"] + get["l22"] + get["l23"]) / 3.0
+    fk = m2 * G * lbar / (get["lc21"] + lbar)
+    f2j = m2 * G * get["lc21"] / (3.0 * (get["lc21"] + lbar))
+    f11 = (m1 * G * get["l12"] + fk * (get["l12"] - get["lc12"])) / (get["l11"] + get["l12"])
+    f12 = m1 * G + fk - f11
+    n = max(np.size(m1), np.size(f2j))
+    return np.stack([np.broadcast_to(a, (n,)) for a in (f11, f12, f2j, f2j, f2j)], axis=1)
+
+
+def _param_matrix(params: AbstractParams, per_sample: dict[str, np.ndarray] | None,
+                  n: int | None) -> np.ndarray:
+    """(n|1, 16) parameter columns; ``per_sample`` values are validated (finite, > 0, length n)."""
+    base = np.array([getattr(params, name) for name in PARAM_NAMES], dtype=float)
+    if not per_sample:
+        return base[None, :]
+    lengths = {np.size(v) for v in per_sample.values()}
+    n_ps = lengths.pop() if len(lengths) == 1 else None
+    if n_ps is None or (n is not None and n_ps != n):
+        raise ParameterError("per_sample", {k: np.shape(v) for k, v in per_sample.items()},
+                             f"all per-sample arrays need the same length (number of samples {n})",
+                             "per_sample")
+    cols = np.repeat(base[None, :], n_ps, axis=0)
+    for name, values in per_sample.items():
+        if name not in PARAM_NAMES:
+            raise ParameterError(name, "per-sample values", f"unknown parameter; known: {list(PARAM_NAMES)}",
+                                 "per_sample")
+        v = np.asarray(values, dtype=float).reshape(-1)
+        bad = np.flatnonzero(~np.isfinite(v) | (v <= 0))
+        if bad.size:
+            raise ParameterError(f"{name}[{bad[0]}]", float(v[bad[0]]), "must be a finite number > 0",
+                                 "per_sample")
+        cols[:, PARAM_NAMES.index(name)] = v
+    return cols
+
+
+def _sample_count(inputs: DriveInputs | None, n_samples: int | None,
+                  per_sample: dict[str, np.ndarray] | None) -> int:
+    candidates = {}
+    if inputs is not None:
+        candidates["inputs"] = inputs.n_samples
+    if n_samples is not None:
+        if int(n_samples) != n_samples or n_samples < 1:
+            raise ParameterError("n_samples", n_samples, "must be an integer >= 1", "argument")
+        candidates["n_samples"] = int(n_samples)
+    if per_sample:
+        candidates["per_sample"] = np.size(next(iter(per_sample.values())))
+    if len(set(candidates.values())) > 1:
+        raise ParameterError("n_samples", candidates, "inconsistent numbers of samples", "argument")
+    return next(iter(candidates.values()), 1)
+
+
+def _check_inputs(inputs: DriveInputs, t: np.ndarray, params: np.ndarray) -> None:
+    """Validate a reference run's inputs against the time grid, before any integration."""
+    n = inputs.n_samples
+    if inputs.t.shape != t.shape or not np.allclose(inputs.t, t, rtol=0, atol=1e-9):
+        raise ParameterError("inputs.t", f"{inputs.t.size} points", f"must equal the simulation grid "
+                             f"({t.size} points, dt = {t[1] - t[0]:g} s)", "inputs")
+    for name, arr, shape in (("vx", inputs.vx, (n, t.size)), ("fz", inputs.fz, (n, 5, t.size)),
+                             ("m_add", inputs.m_add, (n, 2))):
+        if np.shape(arr) != shape:
+            raise ParameterError(f"inputs.{name}", np.shape(arr), f"expected shape {shape}", "inputs")
+        bad = np.argwhere(~np.isfinite(arr))
+        if bad.size:
+            idx = tuple(int(b) for b in bad[0])
+            raise ParameterError(f"inputs.{name}{list(idx)}", float(arr[idx]), "must be finite", "inputs")
+    bad = np.argwhere(inputs.vx <= 0)
+    if bad.size:
+        i, k = bad[0]
+        raise ParameterError(f"inputs.vx[{i}, {k}]", float(inputs.vx[i, k]),
+                             "speed must be > 0 (the slips of Eqs. 3.14/3.15 divide by it)", "inputs")
+    bad = np.argwhere(inputs.fz < 0)
+    if bad.size:
+        i, a, k = bad[0]
+        raise ParameterError(f"inputs.fz_{AXLES[a]}[{i}, {k}]", float(inputs.fz[i, a, k]),
+                             "axle load must be >= 0", "inputs")
+    masses = params[:, :2] + inputs.m_add
+    bad = np.argwhere(masses <= 0)
+    if bad.size:
+        i, u = bad[0]
+        raise ParameterError(f"m{u + 1} + m_add{u + 1}[{i}]", float(masses[i, u]), "must be > 0", "inputs")
+
+
+def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float = DEFAULT_DT,
+                      inputs: DriveInputs | None = None, n_samples: int | None = None,
+                      per_sample: dict[str, np.ndarray] | None = None) -> xr.Dataset:
+    """Simulate the abstract model for a batch of samples (thesis §3.2; inputs as §4.2/§5.2.1).
+
+    Parameters
+    ----------
+    params:     base parameters (Table 5.1 defaults).
+    manoeuvre:  steering input δ(t) [rad]; without ``inputs`` also the constant speed [m/s].
+    dt:         fixed RK4 step [s]; must divide the manoeuvre duration.
+    inputs:     speed profile, axle loads and added masses per sample from a reference run; without
+                it: constant speed ``manoeuvre.speed``, static axle loads, m_add = 0.
+    n_samples:  number of samples when neither ``inputs`` nor ``per_sample`` fixes it.
+    per_sample: per-sample values (n,) of any :class:`AbstractParams` field, e.g. ``{"Ccy11": ...}``.
+
+    Returns
+    -------
+    Dataset (sample, time) in the schema of :func:`bayesval.vehicles.outputs.make_dataset` with
+    ``failed``/``failure_reason`` per sample (time series NaN after a failure) and ``m_add1``,
+    ``m_add2`` (sample) [kg].
+    """
+    t = manoeuvre.time_grid(dt)
+    n = _sample_count(inputs, n_samples, per_sample)
+    cols = _param_matrix(params, per_sample, n)
+    t_stage = stage_times(t)
+    steer_stage = np.asarray(manoeuvre.steer(t_stage), dtype=float)
+    bad = np.flatnonzero(~np.isfinite(steer_stage))
+    if bad.size:
+        raise ParameterError("steer", float(steer_stage[bad[0]]),
+                             f"steering angle must be finite (at t = {t_stage[bad[0]]:g} s)", manoeuvre.name)
+
+    if inputs is None:
+        vx_stage = np.full((1, 1), float(manoeuvre.speed))  # constant in time: one column
+        dvx_stage = np.zeros((1, 1))
+        madd = np.zeros((1, 2))
+        loads = static_axle_loads(params, per_sample=per_sample)  # (n|1, 5)
+        fz_stage = loads[:, :, None]
+        fz_out = np.broadcast_to(fz_stage, (n, 5, t.size))
+        vx_out = np.broadcast_to(vx_stage, (n, t.size))
+    else:
+        _check_inputs(inputs, t, np.broadcast_to(cols, (n, cols.shape[1])))
+        vx_stage = to_stage_grid(inputs.vx)
+        dvx_stage = stage_slopes(inputs.vx, dt)
+        fz_in = np.asarray(inputs.fz, dtype=float)
+        # loads constant in time (static loads of a reference) are passed as one column
+        fz_stage = fz_in[:, :, :1] if np.all(fz_in == fz_in[:, :, :1]) else to_stage_grid(fz_in)
+        madd = np.asarray(inputs.m_add, dtype=float)
+        fz_out = np.asarray(inputs.fz, dtype=float)
+        vx_out = np.asarray(inputs.vx, dtype=float)
+
+    out = np.empty((len(_OUT), n, t.size))
+    fail_code = np.zeros(n, dtype=np.int64)
+    fail_step = np.full(n, -1, dtype=np.int64)
+    _integrate(np.ascontiguousarray(cols), steer_stage, np.cos(steer_stage), np.ascontiguousarray(vx_stage),
+               np.ascontiguousarray(dvx_stage), np.ascontiguousarray(fz_stage),
+               np.ascontiguousarray(madd), float(dt), out, fail_code, fail_step)
+
+    failed = fail_code > 0
+    reasons = [f"{_FAIL_REASONS[int(c)]} at t = {t[s]:.4g} s" if c else ""
+               for c, s in zip(fail_code, fail_step, strict=True)]
+    data: dict[str, np.ndarray] = {"steer": np.broadcast_to(steer_stage[0::2], (n, t.size)), "vx1": vx_out}
+    data.update({name: out[j] for j, name in enumerate(_OUT)})
+    data.update({f"fz_{a}": fz_out[:, j, :] for j, a in enumerate(AXLES)})
+    if failed.any():  # mark every series of a failed sample NaN from the failure on
+        for name in ("vx1", *(f"fz_{a}" for a in AXLES)):
+            data[name] = np.array(data[name], dtype=float)
+            for i in np.flatnonzero(failed):
+                data[name][i, fail_step[i]:] = np.nan
+    ds = make_dataset(t, data, model="abstract", failed=failed, failure_reason=reasons,
+                      attrs={"manoeuvre": manoeuvre.name, "dt": float(dt),
+                             "axle_loads": "static" if inputs is None else "inputs"})
+    m_add_full = np.broadcast_to(madd, (n, 2))
+    ds["m_add1"] = ("sample", np.array(m_add_full[:, 0]), {"units": "kg", "long_name": "added tractor mass"})
+    ds["m_add2"] = ("sample", np.array(m_add_full[:, 1]), {"units": "kg",
+                                                           "long_name": "added semitrailer mass"})
+    return ds
+
+
+def make_rhs(params: AbstractParams, manoeuvre: Manoeuvre, *, fz: np.ndarray | None = None,
+             m_add: tuple[float, float] = (0.0, 0.0),
+             speed: Callable[[float], tuple[float, float]] | None = None
+             ) -> Callable[[float, np.ndarray], np.ndarray]:
+    """The same right-hand side as :func:`simulate_abstract` for one sample, as ``f(t, x) -> dx/dt``.
+
+    ``fz`` (5,) axle loads [N] (default: static), ``m_add`` [kg], ``speed(t) -> (vx1, dvx1/dt)``
+    (default: the manoeuvre's constant speed). The initial state is ``np.zeros(7)``
+    (:data:`STATE_NAMES`). Meant for per-sample integrators such as ``scipy.integrate.solve_ivp``.
+    """
+    p = np.array([getattr(params, name) for name in PARAM_NAMES], dtype=float)
+    loads = static_axle_loads(params)[0] if fz is None else np.asarray(fz, dtype=float)
+    ma = np.asarray(m_add, dtype=float)
+    v0 = float(manoeuvre.speed)
+
+    def f(t: float, x: np.ndarray) -> np.ndarray:
+        u, du = (v0, 0.0) if speed is None else speed(t)
+        return rhs_single(np.asarray(x, dtype=float), float(manoeuvre.steer(t)), u, du, loads, p, ma)
+
+    return f
