@@ -1,3 +1,164 @@
-"""`bayesval simulate` command (to be filled)."""
+"""`bayesval simulate` (one run of either model to a CSV) and `bayesval metrics` (metrics of a run CSV)."""
 
-from bayesval.cli._app import app  # noqa: F401
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from bayesval.cli._app import app
+from bayesval.errors import BayesvalError, ParameterError
+from bayesval.manoeuvres import KMH, MANOEUVRES, Manoeuvre, make_manoeuvre
+from bayesval.vehicles.outputs import DEFAULT_DT
+
+MODELS = ("reference", "abstract")
+
+
+def _fail(exc: Exception) -> None:
+    Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False)
+    raise typer.Exit(code=2)
+
+
+def build_manoeuvre(name: str, steer_rad: float | None, speed_kmh: float | None,
+                    duration: float | None) -> Manoeuvre:
+    """The manoeuvre of the CLI options (None keeps the manoeuvre's default)."""
+    if steer_rad is not None and not np.isfinite(steer_rad):
+        raise ParameterError("--steer-rad", steer_rad, "steering amplitude must be finite", "command line")
+    return make_manoeuvre(name, amplitude=steer_rad, speed=None if speed_kmh is None else speed_kmh * KMH,
+                          duration=duration)
+
+
+def check_payload(payload: float) -> float:
+    """Payload fraction p ∈ [0, 1] (0–24 t on the semitrailer, §5.2.1)."""
+    if not np.isfinite(payload) or not 0.0 <= payload <= 1.0:
+        raise ParameterError("payload", payload, "payload fraction must be in [0, 1]", "--payload")
+    return float(payload)
+
+
+def simulate_reference(payload: float, manoeuvre: Manoeuvre, dt: float, overrides: dict[str, float]):
+    """One reference run at payload fraction ``payload`` (the model is imported only when needed)."""
+    from bayesval.vehicles.reference import ReferenceModel
+
+    model = ReferenceModel()
+    if overrides:
+        model = ReferenceModel(params=model.params.with_overrides(source="--set", **overrides))
+    return model.simulate({"payload_fraction": np.array([payload])}, manoeuvre, dt)
+
+
+def simulate_abstract_cli(payload: float, manoeuvre: Manoeuvre, dt: float, overrides: dict[str, float],
+                          reference_run=None):
+    """One abstract run: driven by ``reference_run`` (speed, axle loads, m_add) if given, else constant
+    speed and static loads, the payload (p · 24 t) added to the semitrailer mass at its CoG."""
+    from bayesval.vehicles.inputs import DriveInputs
+    from bayesval.vehicles.params import AbstractParams
+    from bayesval.vehicles.single_track import simulate_abstract
+
+    params = AbstractParams().with_overrides(source="--set", **overrides)
+    if reference_run is not None:
+        for v in ("m_add1", "m_add2"):
+            if v not in reference_run:
+                raise ParameterError(v, reference_run.attrs.get("source", "reference run"),
+                                     "the reference run lacks this column (needed by --inputs-from)",
+                                     reference_run.attrs.get("source"))
+        return simulate_abstract(params, manoeuvre, dt=dt, inputs=DriveInputs.from_run(reference_run))
+    per_sample = None
+    if payload > 0:
+        from bayesval.vehicles.reference_params import ReferenceParams
+
+        per_sample = {"m2": np.array([params.m2 + payload * ReferenceParams().payload_max])}
+    return simulate_abstract(params, manoeuvre, dt=dt, n_samples=1, per_sample=per_sample)
+
+
+@app.command()
+def simulate(
+    model: Annotated[str, typer.Option(help=f"Vehicle model: {' or '.join(MODELS)}.")],
+    out: Annotated[Path, typer.Option(help="Output CSV (SI units, one row per time step).")],
+    manoeuvre: Annotated[str | None, typer.Option(
+        help=f"One of {', '.join(MANOEUVRES)} (default ninety-degree-turn).")] = None,
+    steer_rad: Annotated[float | None, typer.Option(help="Steering amplitude δ (rad).")] = None,
+    speed_kmh: Annotated[float | None, typer.Option(help="Target speed (km/h).")] = None,
+    duration: Annotated[float | None, typer.Option(help="Duration (s).")] = None,
+    payload: Annotated[float | None, typer.Option(
+        help="Payload fraction p in [0, 1] (0-24 t). Abstract model without --inputs-from: "
+             "p·24 t added to the semitrailer mass at its CoG, static axle loads.")] = None,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", help="Parameter override NAME=VALUE (repeatable).")] = None,
+    inputs_from: Annotated[Path | None, typer.Option(
+        help="Reference run CSV whose speed, axle loads and added masses drive the abstract model "
+             "(its manoeuvre and time step are used).")] = None,
+    dt: Annotated[float | None, typer.Option(help=f"Time step in s (default {DEFAULT_DT}).")] = None,
+) -> None:
+    """Simulate one run of the reference or the abstract model and write it to a CSV."""
+    from bayesval.vehicles.csvio import read_run_csv, write_run_csv
+    from bayesval.vehicles.params import parse_assignments
+
+    try:
+        if model not in MODELS:
+            raise ParameterError("--model", model, f"choose one of {list(MODELS)}", "command line")
+        overrides = parse_assignments(set_)
+        p = check_payload(0.0 if payload is None else payload)
+        reference_run = None
+        if inputs_from is not None:
+            if model != "abstract":
+                raise ParameterError("--inputs-from", str(inputs_from),
+                                     "only the abstract model takes inputs", "command line")
+            given = [o for o, v in (("--manoeuvre", manoeuvre), ("--steer-rad", steer_rad),
+                                    ("--speed-kmh", speed_kmh), ("--duration", duration),
+                                    ("--payload", payload), ("--dt", dt)) if v is not None]
+            if given:
+                raise ParameterError(given[0], "given with --inputs-from",
+                                     "manoeuvre, payload and time step come from the reference run",
+                                     "command line")
+            reference_run, man = read_run_csv(inputs_from)
+            t = reference_run["time"].values
+            step = float(t[1] - t[0])
+        else:
+            man = build_manoeuvre(manoeuvre or "ninety-degree-turn", steer_rad, speed_kmh, duration)
+            step = DEFAULT_DT if dt is None else dt
+        if model == "reference":
+            run = simulate_reference(p, man, step, overrides)
+        else:
+            run = simulate_abstract_cli(p, man, step, overrides, reference_run)
+        write_run_csv(run, out, man)
+    except BayesvalError as exc:
+        _fail(exc)
+    msg = f"wrote {out} ({run.sizes['time']} steps, model {model})"
+    if bool(run["failed"].any()):
+        msg += f" - sample failed: {run['failure_reason'].values[0]}"
+    Console().print(msg, highlight=False)
+
+
+@app.command()
+def metrics(
+    run_csv: Annotated[Path, typer.Argument(
+        metavar="RUN.csv", help="A run CSV written by `bayesval simulate`.")],
+    json_out: Annotated[Path | None, typer.Option(
+        "--json", help="Write {metric key: value} (SI units) here.")] = None,
+) -> None:
+    """Print the performance metrics of one run (thesis §3.3) and optionally write them as JSON."""
+    from bayesval.metrics import UNITS, compute_metrics
+    from bayesval.vehicles.csvio import read_run_csv
+
+    try:
+        run, man = read_run_csv(run_csv)
+    except BayesvalError as exc:
+        _fail(exc)
+    m = compute_metrics(run, man)
+    n = run.sizes["sample"]
+    table = Table(title=f"metrics of {run_csv.name} ({run.attrs.get('model') or 'run'}, {man.name})")
+    table.add_column("metric")
+    table.add_column("units")
+    for i in range(n):
+        table.add_column("value" if n == 1 else f"sample {i}", justify="right")
+    for key in m.data_vars:
+        table.add_row(key, UNITS[key], *(f"{float(m[key].values[i]):.6g}" for i in range(n)))
+    Console().print(table)
+    if json_out is not None:
+        values = {k: (float(m[k].values[0]) if n == 1 else [float(x) for x in m[k].values])
+                  for k in m.data_vars}
+        json_out.write_text(json.dumps(values, indent=2, allow_nan=True) + "\n", encoding="utf-8")
