@@ -1,3 +1,72 @@
-"""`bayesval fit` command (to be filled)."""
+"""`bayesval fit DATA.csv --column d`: rank the likelihood families on one column of data (§4.3)."""
 
-from bayesval.cli._app import app  # noqa: F401
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from bayesval.cli._app import app
+from bayesval.errors import ParameterError
+from bayesval.likelihood.data import read_column
+from bayesval.likelihood.ranking import METRICS, Ranking, rank_families
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return "—" if x is None else format(x, spec)
+
+
+def ranking_table(ranking: Ranking, title: str) -> Table:
+    """The ranking as a rich table; near-ties (ΔAIC < 2, SSE within the histogram noise) flagged."""
+    table = Table(title=title, caption=f"ranked by {ranking.by}; N = {ranking.n}, {ranking.bins} bins; "
+                  f"≈ marks a near-tie with the best (ΔAIC < 2, or ΔSSE < {ranking.sse_noise:.3g})")
+    for name, justify in (("#", "right"), ("family", "left"), ("SSE", "right"), ("AIC", "right"),
+                          ("BIC", "right"), ("KS", "right"), ("parameters", "left"), ("fit s", "right"),
+                          ("note", "left")):
+        table.add_column(name, justify=justify, no_wrap=name not in ("parameters", "note"))
+    for i, r in enumerate(ranking.rows, start=1):
+        if r.skipped is not None:
+            table.add_row("", r.family, "", "", "", "", "", f"{r.fit_seconds:.3f}",
+                          f"[yellow]skipped: {r.skipped}[/yellow]")
+            continue
+        notes = [m for m, flag in (("≈SSE", r.sse_tie), ("≈AIC", r.aic_tie)) if flag]
+        params = ", ".join(f"{k}={v:.3g}" for k, v in r.params.items())
+        table.add_row(str(i), r.family, _fmt(r.sse, ".4g"), _fmt(r.aic, ".2f"), _fmt(r.bic, ".2f"),
+                      _fmt(r.ks, ".4f"), params, f"{r.fit_seconds:.3f}", " ".join(notes))
+    return table
+
+
+@app.command("fit")
+def fit(
+    data: Annotated[Path, typer.Argument(help="CSV file with a header line.")],
+    column: Annotated[str, typer.Option("--column", "-c", help="Column holding the observations (e.g. d).")],
+    rank: Annotated[str, typer.Option("--rank", help="Ranking metric: sse (Eq. 4.2), aic, bic, ks.")] = "sse",
+    families: Annotated[str | None, typer.Option(
+        "--families", help="Comma-separated scipy.stats names (default: all 24).")] = None,
+    json_out: Annotated[Path | None, typer.Option(
+        "--json", help="Write the rows, in rank order, as JSON.")] = None,
+    bins: Annotated[int, typer.Option("--bins", help="Histogram bins of the SSE.")] = 100,
+    time_budget: Annotated[float, typer.Option(
+        "--time-budget", help="Seconds one family's fit may take.")] = 5.0,
+) -> None:
+    """Fit the likelihood families to one column of DATA by maximum likelihood and rank them."""
+    err = Console(stderr=True)
+    try:
+        if rank not in METRICS:
+            raise ParameterError("--rank", rank, f"must be one of {', '.join(METRICS)}")
+        names = None if families is None else [f.strip() for f in families.split(",") if f.strip()]
+        y = read_column(data, column)
+        ranking = rank_families(y, families=names, by=rank, time_budget=time_budget, bins=bins,
+                                source=f"{data}:{column}")
+    except ParameterError as exc:
+        err.print(f"[red]error:[/red] {exc}", markup=True, highlight=False, soft_wrap=True)
+        raise typer.Exit(code=2) from None
+    out = Console(width=None if sys.stdout.isatty() else 150)
+    out.print(ranking_table(ranking, f"Likelihood families for {data.name}:{column}"))
+    if json_out is not None:
+        json_out.write_text(json.dumps(ranking.to_json(), indent=2) + "\n")
