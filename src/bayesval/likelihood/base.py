@@ -53,9 +53,10 @@ class Prior:
         """Create this prior as a PyMC random variable (call inside a ``pm.Model`` context)."""
         import pymc as pm
 
+        # np.float64: PyTensor would turn a whole-valued Python float into a float32 constant.
         if self.kind == "uniform":
-            return pm.Uniform(name, lower=self.lower, upper=self.upper)
-        return pm.HalfNormal(name, sigma=self.scale)
+            return pm.Uniform(name, lower=np.float64(self.lower), upper=np.float64(self.upper))
+        return pm.HalfNormal(name, sigma=np.float64(self.scale))
 
 
 @dataclass(frozen=True)
