@@ -1,0 +1,423 @@
+"""Study configuration: a TOML file validated with pydantic (thesis §4.2, §5.2, Tables 5.1, 5.2, 5.4).
+
+A study names the vehicle (abstract-model parameters, Table 5.1), the reference model and its parameters,
+the manoeuvre, the test cases (overrides of abstract-model parameters, Table 5.2), the uncertain parameters
+with their distributions (any ``scipy.stats`` distribution by name), the number of Monte Carlo samples,
+the seed, and the metrics with their limits ε (Table 5.4). See ``docs/campaign.md`` for the schema.
+
+Every error raised while loading is a :class:`StudyConfigError` (a :class:`ParameterError`) naming the
+dotted key, the file and the line, e.g. ``uncertain.payload_fraction.distribution = 'unifrom'
+(in study.toml, line 41): unknown scipy.stats distribution``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.resources
+import math
+import re
+import tomllib
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import scipy.stats
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from bayesval.errors import ParameterError
+from bayesval.manoeuvres import Manoeuvre, make_manoeuvre
+from bayesval.vehicles.params import AbstractParams
+
+#: the study shipped with the package and used when no file is given (§5.2: the 90° turn, TC1–TC3).
+DEFAULT_STUDY = "thesis_90deg_turn.toml"
+
+#: name of the built-in open reference model in ``[reference] model``.
+BUILTIN_REFERENCE = "builtin"
+
+
+class StudyConfigError(ParameterError):
+    """A study file is invalid; ``field`` is the dotted key, ``source`` is ``"FILE, line N"``."""
+
+    def __init__(self, field: str, value: object, reason: str, file: str, line: int | None) -> None:
+        self.file = file
+        self.line = line
+        super().__init__(field, value, reason, f"{file}, line {line}" if line else file)
+
+
+# --------------------------------------------------------------------------------------------- schema
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class DistributionSpec(_Strict):
+    """An uncertain parameter's distribution: ``scipy.stats.<distribution>(*args, loc=, scale=)``."""
+
+    distribution: str
+    args: list[float] = Field(default_factory=list)
+    loc: float = 0.0
+    scale: float = Field(default=1.0, gt=0)
+
+    @field_validator("distribution")
+    @classmethod
+    def _known(cls, name: str) -> str:
+        dist = getattr(scipy.stats, name, None)
+        if not isinstance(dist, scipy.stats.rv_continuous | scipy.stats.rv_discrete):
+            raise ValueError("unknown scipy.stats distribution (e.g. 'uniform', 'norm', 'truncnorm', 'beta')")
+        return name
+
+    def frozen(self) -> Any:
+        """The frozen ``scipy.stats`` distribution."""
+        return getattr(scipy.stats, self.distribution)(*self.args, loc=self.loc, scale=self.scale)
+
+
+class TestCaseSpec(_Strict):
+    """One test case: a name and overrides of the study's abstract-model parameters (Table 5.2)."""
+
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
+    description: str = ""
+    overrides: dict[str, float] = Field(default_factory=dict)
+
+
+class MetricSpec(_Strict):
+    """A metric to compare and its limit ε as a fraction (Table 5.4: 6 % → 0.06)."""
+
+    epsilon: float = Field(gt=0, le=1)
+
+
+class ReferenceSpec(_Strict):
+    """``model = "builtin"`` (the open reference model) or ``"package.module:Class"`` /
+    ``"path/to/file.py:Class"`` (a user class, resolved relative to the study file); ``params`` are
+    overrides of ``ReferenceParams`` (builtin) or keyword arguments of the user class."""
+
+    model: str = BUILTIN_REFERENCE
+    params: dict[str, float | int | bool | str] = Field(default_factory=dict)
+
+    @field_validator("model")
+    @classmethod
+    def _shape(cls, spec: str) -> str:
+        if spec != BUILTIN_REFERENCE and not re.fullmatch(r".+:[A-Za-z_][A-Za-z0-9_]*", spec):
+            raise ValueError(f"expected {BUILTIN_REFERENCE!r} or 'module:Class'")
+        return spec
+
+
+class DifferencesSpec(_Strict):
+    """Guards of the relative difference d = |x_A − x_I| / |x_I| (Eq. 4.1): where
+    |x_I| ≤ ``zero_tolerance`` the study either stops with an error naming metric and sample
+    (``on_zero = "error"``) or falls back to the absolute difference |x_A − x_I|, flagged and counted
+    (``on_zero = "absolute"``)."""
+
+    zero_tolerance: float = Field(default=1e-9, ge=0)
+    on_zero: Literal["error", "absolute"] = "error"
+
+
+class TimeseriesSpec(_Strict):
+    """Which full time series are stored: ``samples = "auto"`` (the ``spread`` samples nearest to evenly
+    spaced quantiles of the first uncertain parameter), ``"all"``, ``"none"`` or a list of sample indices.
+    The deterministic ``nominal`` run (uncertain parameters at the given values, others at their
+    distribution's median; the thesis plots p = 0) is always stored."""
+
+    samples: Literal["auto", "all", "none"] | list[int] = "auto"
+    spread: int = Field(default=5, ge=0)
+    nominal: dict[str, float] = Field(default_factory=dict)
+
+
+class StudySpec(_Strict):
+    """The whole study file."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    samples: int = Field(default=1000, gt=0)
+    seed: int = Field(ge=0)
+    dt: float = Field(default=0.01, gt=0)
+    chunk_size: int = Field(default=100, gt=0)
+    vehicle: dict[str, float] = Field(default_factory=dict)
+    reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
+    manoeuvre: dict[str, float | str] = Field(default_factory=lambda: {"name": "ninety-degree-turn"})
+    test_cases: list[TestCaseSpec] = Field(min_length=1)
+    uncertain: dict[str, DistributionSpec] = Field(min_length=1)
+    metrics: dict[str, MetricSpec] = Field(min_length=1)
+    differences: DifferencesSpec = Field(default_factory=DifferencesSpec)
+    timeseries: TimeseriesSpec = Field(default_factory=TimeseriesSpec)
+
+
+# --------------------------------------------------------------------------------------- the study
+class Study:
+    """A validated study: the parsed spec plus the objects built from it (parameters, manoeuvre).
+
+    Picklable (it travels to Dask workers). ``source`` is the file it came from (for messages);
+    ``base_dir`` resolves relative ``file.py:Class`` reference specs.
+    """
+
+    def __init__(
+        self,
+        spec: StudySpec,
+        source: str = "<study>",
+        base_dir: Path | None = None,
+        lines: dict[tuple, int] | None = None,
+    ) -> None:
+        self.spec = spec
+        self.source = source
+        self.base_dir = base_dir
+        self._lines = lines or {}
+        self._check()
+
+    # -- error helpers
+    def error(self, path: tuple, value: object, reason: str) -> StudyConfigError:
+        """A :class:`StudyConfigError` for the dotted key ``path``, with its line in the file."""
+        return StudyConfigError(_dotted(path), value, reason, self.source, _line_of(self._lines, path))
+
+    def _check(self) -> None:
+        s = self.spec
+        try:
+            base = AbstractParams().with_overrides(**s.vehicle)
+        except ParameterError as exc:
+            raise self.error(("vehicle", exc.field), exc.value, exc.reason) from None
+        names = set()
+        for i, tc in enumerate(s.test_cases):
+            if tc.name in names:
+                raise self.error(("test_cases", i, "name"), tc.name, "duplicate test-case name")
+            names.add(tc.name)
+            try:
+                base.with_overrides(**tc.overrides)
+            except ParameterError as exc:
+                raise self.error(("test_cases", i, "overrides", exc.field), exc.value, exc.reason) from None
+        _ = self.manoeuvre
+        for name, dist in s.uncertain.items():
+            try:
+                frozen = dist.frozen()
+                ok = math.isfinite(float(frozen.mean())) or math.isfinite(float(frozen.median()))
+            except Exception as exc:  # scipy raises various errors on bad shape arguments
+                raise self.error(
+                    ("uncertain", name, "args"), dist.args, f"invalid for {dist.distribution}: {exc}"
+                ) from None
+            if not ok:
+                raise self.error(
+                    ("uncertain", name, "args"),
+                    dist.args,
+                    f"invalid arguments for scipy.stats.{dist.distribution}",
+                )
+        for name in s.timeseries.nominal:
+            if name not in s.uncertain:
+                raise self.error(
+                    ("timeseries", "nominal", name),
+                    s.timeseries.nominal[name],
+                    f"not an uncertain parameter; uncertain: {sorted(s.uncertain)}",
+                )
+        if isinstance(s.timeseries.samples, list):
+            for i, k in enumerate(s.timeseries.samples):
+                if not 0 <= k < s.samples:
+                    raise self.error(
+                        ("timeseries", "samples", i), k, f"sample index outside 0..{s.samples - 1}"
+                    )
+        self._check_metrics()
+
+    def _check_metrics(self) -> None:
+        try:
+            from bayesval import metrics as metrics_module
+        except ImportError:  # metrics module not installed: checked when the campaign runs
+            return
+        known = tuple(getattr(metrics_module, "METRIC_KEYS", ())) + tuple(
+            getattr(metrics_module, "EXTRA_KEYS", ())
+        )
+        for key in self.spec.metrics:
+            if known and key not in known:
+                raise self.error(("metrics", key), key, f"unknown metric; known: {list(known)}")
+
+    # -- derived objects
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def n_samples(self) -> int:
+        return self.spec.samples
+
+    @property
+    def metric_keys(self) -> tuple[str, ...]:
+        return tuple(self.spec.metrics)
+
+    @property
+    def epsilon(self) -> dict[str, float]:
+        """Limits ε_x as fractions, by metric key (Table 5.4)."""
+        return {k: m.epsilon for k, m in self.spec.metrics.items()}
+
+    @property
+    def test_case_names(self) -> tuple[str, ...]:
+        return tuple(tc.name for tc in self.spec.test_cases)
+
+    def abstract_params(self) -> AbstractParams:
+        """The study's abstract-model parameters (Table 5.1 defaults with ``[vehicle]`` overrides)."""
+        return AbstractParams().with_overrides(source=self.source, **self.spec.vehicle)
+
+    def test_case_params(self) -> dict[str, AbstractParams]:
+        """Abstract-model parameters of every test case, by name."""
+        base = self.abstract_params()
+        return {
+            tc.name: base.with_overrides(source=self.source, **tc.overrides) for tc in self.spec.test_cases
+        }
+
+    @cached_property
+    def manoeuvre(self) -> Manoeuvre:
+        fields = dict(self.spec.manoeuvre)
+        name = fields.pop("name", "ninety-degree-turn")
+        try:
+            man = make_manoeuvre(str(name), **fields)
+        except ParameterError as exc:
+            key = "name" if exc.field == "manoeuvre" else exc.field
+            raise self.error(("manoeuvre", key), exc.value, exc.reason) from None
+        except TypeError as exc:  # an unknown field of the manoeuvre dataclass
+            bad = next((k for k in fields if f"'{k}'" in str(exc)), "?")
+            raise self.error(
+                ("manoeuvre", bad), fields.get(bad), f"unknown field of manoeuvre {name!r}"
+            ) from None
+        try:
+            man.time_grid(self.spec.dt)
+        except ParameterError as exc:
+            raise self.error(("dt",), self.spec.dt, exc.reason) from None
+        return man
+
+    def nominal_values(self) -> dict[str, float]:
+        """The deterministic nominal run's parameter values (``[timeseries] nominal``, else medians)."""
+        out = {}
+        for name, dist in self.spec.uncertain.items():
+            out[name] = float(self.spec.timeseries.nominal.get(name, dist.frozen().median()))
+        return out
+
+    def with_samples(self, n: int | None) -> Study:
+        """A copy with another sample count (the ``--samples`` option); ``None`` keeps it."""
+        if n is None or n == self.spec.samples:
+            return self
+        if not isinstance(n, int | np.integer) or n <= 0:
+            raise ParameterError("samples", n, "must be a positive integer", "--samples")
+        spec = self.spec.model_copy(update={"samples": int(n)})
+        return Study(spec, self.source, self.base_dir, self._lines)
+
+    def fingerprint(self) -> str:
+        """SHA-256 of everything that determines the numbers (all but ``samples``/``chunk_size``)."""
+        payload = self.spec.model_dump_json(exclude={"samples", "chunk_size", "description"})
+        return hashlib.sha256(payload.encode()).hexdigest()
+
+    def __repr__(self) -> str:
+        return f"Study({self.name!r}, samples={self.n_samples}, test_cases={list(self.test_case_names)})"
+
+
+# ------------------------------------------------------------------------------------------ loading
+def load_study(path: str | Path | None = None) -> Study:
+    """Load and validate a study TOML file; ``None`` loads the packaged thesis study (§5.2)."""
+    if path is None:
+        res = importlib.resources.files("bayesval").joinpath("studies", DEFAULT_STUDY)
+        return loads_study(res.read_text(encoding="utf-8"), source=f"bayesval/studies/{DEFAULT_STUDY}")
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(
+            "study", str(path), f"cannot read study file: {exc.strerror}", str(path)
+        ) from None
+    return loads_study(text, source=str(path), base_dir=p.resolve().parent)
+
+
+def loads_study(text: str, source: str = "<study>", base_dir: Path | None = None) -> Study:
+    """Parse and validate study TOML ``text``; ``source`` names it in error messages."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"line (\d+)", str(exc))
+        raise StudyConfigError(
+            "<toml>", None, f"not valid TOML: {exc}", source, int(m.group(1)) if m else None
+        ) from None
+    lines = key_lines(text)
+    try:
+        spec = StudySpec.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = tuple(err["loc"])
+        more = len(exc.errors()) - 1
+        reason = _reason(err) + (f" (and {more} more error{'s' * (more > 1)})" if more else "")
+        value = err.get("input") if err["type"] != "missing" else None
+        raise StudyConfigError(_dotted(loc), value, reason, source, _line_of(lines, loc)) from None
+    return Study(spec, source=source, base_dir=base_dir, lines=lines)
+
+
+def _reason(err: dict) -> str:
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        return "unknown key"
+    if kind == "missing":
+        return "required key is missing"
+    msg = err["msg"]
+    return msg.removeprefix("Value error, ")
+
+
+def _dotted(path: tuple) -> str:
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+# ----------------------------------------------------------------------------- key → line scanning
+_BARE = r"[A-Za-z0-9_\-]+|\"[^\"]*\"|'[^']*'"
+_KEY = rf"(?:{_BARE})(?:\s*\.\s*(?:{_BARE}))*"
+_ASSIGN = re.compile(rf"^\s*({_KEY})\s*=")
+_INLINE_KEY = re.compile(rf"[{{,]\s*({_KEY})\s*=")
+
+
+def _split_key(key: str) -> tuple[str, ...]:
+    return tuple(m.group(0).strip("\"'") for m in re.finditer(_BARE, key))
+
+
+def key_lines(text: str) -> dict[tuple, int]:
+    """Map every key path of a TOML document to its 1-based line, e.g. ``("test_cases", 1, "name")``.
+
+    A scanner, not a parser (``tomllib`` parses): it follows ``[table]`` and ``[[array]]`` headers
+    (numbering array elements), ``key = value`` lines and the keys of one-line inline tables.
+    """
+    lines: dict[tuple, int] = {}
+    table: tuple = ()
+    arrays: dict[tuple, int] = {}
+
+    def with_indices(path: tuple) -> tuple:
+        out: tuple = ()
+        for part in path:
+            out += (part,)
+            if out in arrays and out != path:
+                out += (arrays[out],)
+        return out
+
+    for lineno, raw in enumerate(text.splitlines(), 1):
+        s = raw.strip()
+        if not s or s.startswith("#"):
+            continue
+        if s.startswith("[["):
+            path = with_indices(_split_key(s[2 : s.find("]]")]))
+            arrays[path] = arrays.get(path, -1) + 1
+            lines.setdefault(path, lineno)
+            table = path + (arrays[path],)
+            lines[table] = lineno
+        elif s.startswith("["):
+            table = with_indices(_split_key(s[1 : s.find("]")]))
+            lines.setdefault(table, lineno)
+        else:
+            m = _ASSIGN.match(s)
+            if not m:
+                continue
+            key = table + _split_key(m.group(1))
+            for k in range(len(table) + 1, len(key) + 1):
+                lines.setdefault(key[:k], lineno)
+            rest = s[m.end() :]
+            if rest.lstrip().startswith("{"):
+                for im in _INLINE_KEY.finditer(rest):
+                    lines.setdefault(key + _split_key(im.group(1)), lineno)
+    return lines
+
+
+def _line_of(lines: dict[tuple, int], path: tuple) -> int | None:
+    """Line of ``path`` or of its nearest enclosing key that the scanner found."""
+    path = tuple(path)
+    while path:
+        if path in lines:
+            return lines[path]
+        path = path[:-1]
+    return None

@@ -1,0 +1,236 @@
+"""One chunk of a campaign: reference first, then every test case's abstract model (thesis §4.2, §5.2.1).
+
+For a batch of samples of the uncertain parameters the reference model runs once; its speed profile,
+axle loads and added masses (:meth:`DriveInputs.from_run`) drive the abstract model of every test case;
+the metrics of both give x_I, x_A and d_x = |x_A − x_I| / |x_I| (Eq. 4.1) per sample, test case and
+metric. Uncertain parameters go to the model(s) that know them: names in the reference's
+``uncertain`` set to the reference, names of :class:`AbstractParams` fields to the abstract model
+(both, for a name in both: "same values for both models", §4.2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import xarray as xr
+
+from bayesval.campaign.config import Study
+from bayesval.campaign.differences import relative_difference
+from bayesval.campaign.plugins import reference_for
+from bayesval.campaign.sampling import draw_samples
+from bayesval.errors import ParameterError, SimulationError
+from bayesval.vehicles.inputs import DriveInputs
+from bayesval.vehicles.params import AbstractParams
+
+#: variable names of a chunk Dataset that an uncertain parameter may not take.
+RESERVED = frozenset(
+    {
+        "x_I",
+        "x_A",
+        "d",
+        "flags",
+        "failed_reference",
+        "failure_reason_reference",
+        "failed_abstract",
+        "failure_reason_abstract",
+        "m_add1",
+        "m_add2",
+    }
+)
+
+_ABSTRACT_FIELDS = frozenset(f.name for f in fields(AbstractParams))
+
+
+@dataclass
+class ChunkResult:
+    """``results``: (sample, test_case, metric) Dataset; ``timeseries``: model name → (sample, time)
+    Dataset for the samples whose full time series are kept ("reference" and one per test case)."""
+
+    results: xr.Dataset
+    timeseries: dict[str, xr.Dataset] = field(default_factory=dict)
+
+
+def split_uncertain(study: Study, reference_names: frozenset[str]) -> tuple[list[str], list[str]]:
+    """(names for the reference, names for the abstract model); an uncertain parameter neither model
+    knows, or a reserved name, raises :class:`StudyConfigError` at its line."""
+    to_ref, to_abs = [], []
+    for name in study.spec.uncertain:
+        if name in RESERVED:
+            raise study.error(("uncertain", name), name, f"reserved name; avoid {sorted(RESERVED)}")
+        known = False
+        if name in reference_names:
+            to_ref.append(name)
+            known = True
+        if name in _ABSTRACT_FIELDS:
+            to_abs.append(name)
+            known = True
+        if not known:
+            raise study.error(
+                ("uncertain", name),
+                name,
+                f"neither the reference model (uncertain: {sorted(reference_names)}) nor the "
+                f"abstract model (fields: {sorted(_ABSTRACT_FIELDS)}) has this parameter",
+            )
+    return to_ref, to_abs
+
+
+def check_study(study: Study) -> None:
+    """Fail early, in the calling process, on what can only be checked with the models at hand."""
+    ref = reference_for(study)
+    split_uncertain(study, frozenset(ref.uncertain))
+
+
+def _metrics(run: xr.Dataset, study: Study, which: str) -> xr.DataArray:
+    """Study metrics of a run as a (sample, metric) DataArray (units in ``attrs['units']``)."""
+    from bayesval.metrics import compute_metrics
+
+    m = compute_metrics(run, study.manoeuvre)
+    missing = [k for k in study.metric_keys if k not in m]
+    if missing:
+        raise study.error(
+            ("metrics", missing[0]),
+            missing[0],
+            f"compute_metrics does not provide it (has {sorted(m.data_vars)})",
+        )
+    arr = xr.concat(
+        [m[k].astype(float).drop_vars([c for c in m[k].coords if c != "sample"]) for k in study.metric_keys],
+        dim="metric",
+    )
+    arr = arr.assign_coords(metric=list(study.metric_keys)).transpose("sample", "metric")
+    arr.attrs = {
+        "long_name": f"metrics of the {which} model",
+        "units": ", ".join(f"{k}: {m[k].attrs.get('units', '')}" for k in study.metric_keys),
+    }
+    return arr
+
+
+def _usable(inputs: DriveInputs) -> np.ndarray:
+    """Samples whose reference inputs can drive the abstract model (finite, speed > 0)."""
+    return (
+        np.isfinite(inputs.vx).all(axis=1)
+        & (inputs.vx > 0).all(axis=1)
+        & np.isfinite(inputs.fz).all(axis=(1, 2))
+        & np.isfinite(inputs.m_add).all(axis=1)
+    )
+
+
+def simulate_batch(
+    study: Study, samples: dict[str, np.ndarray], labels: np.ndarray, keep: np.ndarray | None = None
+) -> ChunkResult:
+    """Run the reference and every test case for the parameter ``samples`` (arrays of equal length)
+    labelled by the global sample indices ``labels``; keep full time series where ``keep`` is True."""
+    from bayesval.vehicles.single_track import simulate_abstract
+
+    labels = np.asarray(labels, dtype=np.int64)
+    n = labels.size
+    ref = reference_for(study)
+    to_ref, to_abs = split_uncertain(study, frozenset(ref.uncertain))
+    man, dt = study.manoeuvre, study.spec.dt
+
+    ref_run = ref.simulate({k: np.asarray(samples[k], float) for k in to_ref}, man, dt)
+    if ref_run.sizes.get("sample") != n:
+        raise SimulationError(f"reference model returned {ref_run.sizes.get('sample')} samples for {n}")
+    ref_run = ref_run.assign_coords(sample=labels)
+    x_i = _metrics(ref_run, study, "reference")
+    inputs = DriveInputs.from_run(ref_run)
+    per_sample = {k: np.asarray(samples[k], float) for k in to_abs} or None
+
+    # a diverged reference sample has NaN inputs after its failure: its abstract runs are skipped,
+    # flagged and given NaN metrics, so that the other samples of the batch complete
+    usable = _usable(inputs)
+    if not usable.all():
+        inputs = DriveInputs(
+            t=inputs.t, vx=inputs.vx[usable], fz=inputs.fz[usable], m_add=inputs.m_add[usable]
+        )
+        per_sample = {k: v[usable] for k, v in per_sample.items()} if per_sample else None
+    skipped = "not simulated: the reference run of this sample failed or gave non-finite inputs"
+
+    x_a, failed_a, reason_a, abs_runs = [], [], [], {}
+    for name, params in study.test_case_params().items():
+        if usable.any():
+            run = simulate_abstract(params, man, dt=dt, inputs=inputs, per_sample=per_sample)
+            run = run.assign_coords(sample=labels[usable])
+            metrics = _metrics(run, study, f"abstract ({name})")
+            failed = np.asarray(run["failed"].values, bool)
+            reason = np.asarray(run["failure_reason"].values, dtype=object).astype(str)
+        else:
+            run, metrics, failed, reason = None, None, np.zeros(0, bool), np.zeros(0, dtype=str)
+        if usable.all():
+            x_a.append(metrics)
+            failed_a.append(failed)
+            reason_a.append(reason)
+        else:
+            full = xr.DataArray(
+                np.full((n, len(study.metric_keys)), np.nan),
+                dims=("sample", "metric"),
+                coords={"sample": labels, "metric": list(study.metric_keys)},
+            )
+            if metrics is not None:
+                full.loc[{"sample": labels[usable]}] = metrics.values
+            x_a.append(full)
+            f = np.ones(n, bool)
+            f[usable] = failed
+            r = np.full(n, skipped, dtype=object)
+            r[usable] = reason
+            failed_a.append(f)
+            reason_a.append(r.astype(str))
+            if run is not None:
+                run = run.reindex(sample=labels, fill_value={"failed": True, "failure_reason": skipped})
+        if keep is not None and keep.any() and run is not None:
+            abs_runs[name] = run.isel(sample=np.flatnonzero(keep))
+    tcs = list(study.test_case_names)
+    x_a = (
+        xr.concat(x_a, dim="test_case")
+        .assign_coords(test_case=tcs)
+        .transpose("sample", "test_case", "metric")
+    )
+    x_a.attrs["long_name"] = "metrics of the abstract model, per test case"
+    d, flags = relative_difference(
+        x_a, x_i, zero_tolerance=study.spec.differences.zero_tolerance, on_zero=study.spec.differences.on_zero
+    )
+
+    ds = xr.Dataset({"x_I": x_i, "x_A": x_a, "d": d, "flags": flags})
+    for name, values in samples.items():
+        ds[name] = ("sample", np.asarray(values, float), {"long_name": f"sampled uncertain parameter {name}"})
+    ds["failed_reference"] = ("sample", np.asarray(ref_run["failed"].values, bool))
+    ds["failure_reason_reference"] = (
+        "sample",
+        np.asarray(ref_run["failure_reason"].values, object).astype(str),
+    )
+    ds["failed_abstract"] = (("sample", "test_case"), np.stack(failed_a, axis=1))
+    ds["failure_reason_abstract"] = (("sample", "test_case"), np.stack(reason_a, axis=1))
+    for k in ("m_add1", "m_add2"):
+        if k in ref_run:
+            ds[k] = (
+                "sample",
+                np.asarray(ref_run[k].values, float),
+                {"units": "kg", "long_name": f"added mass {k} (§4.2)"},
+            )
+    ds = ds.assign_coords(sample=labels, test_case=tcs, metric=list(study.metric_keys))
+
+    timeseries = {}
+    if keep is not None and keep.any():
+        timeseries = {"reference": ref_run.isel(sample=np.flatnonzero(keep)), **abs_runs}
+    return ChunkResult(ds, timeseries)
+
+
+def run_chunk(study: Study, start: int, stop: int, keep_timeseries: np.ndarray | None = None) -> ChunkResult:
+    """Samples ``start`` … ``stop − 1`` of the study (drawn by sample index, :mod:`.sampling`);
+    ``keep_timeseries`` lists the global indices in this range whose time series are kept."""
+    if not 0 <= start < stop <= study.n_samples:
+        raise ParameterError("chunk", (start, stop), f"must satisfy 0 <= start < stop <= {study.n_samples}")
+    labels = np.arange(start, stop)
+    samples = draw_samples(study.spec.uncertain, labels, study.spec.seed)
+    keep = np.isin(labels, np.asarray(keep_timeseries if keep_timeseries is not None else [], dtype=np.int64))
+    return simulate_batch(study, samples, labels, keep)
+
+
+def run_nominal(study: Study) -> ChunkResult:
+    """The deterministic nominal run outside the Monte Carlo sample (uncertain parameters at
+    ``[timeseries] nominal`` values, e.g. p = 0 as in Figs. 5.3–5.5), labelled sample −1."""
+    values = study.nominal_values()
+    res = simulate_batch(
+        study, {k: np.array([v]) for k, v in values.items()}, np.array([-1]), keep=np.array([True])
+    )
+    return res
