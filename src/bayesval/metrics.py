@@ -350,12 +350,11 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre) -> xr.Dataset:
         run["x_front_axle"].values, run["y_front_axle"].values,
         run["x_rear_axle"].values, run["y_rear_axle"].values)
 
-    ds = xr.Dataset(coords={"sample": run["sample"].values}, attrs={"manoeuvre": manoeuvre.name,
-                                                                   "model": run.attrs.get("model", "")})
-    for key in (*METRIC_KEYS, *EXTRA_KEYS):
-        v = np.where(failed, np.nan, values[key])
-        ds[key] = ("sample", v.astype(float), {"units": UNITS[key]})
-    return ds
+    # Built in one go: adding variables one at a time re-aligns the Dataset on every assignment.
+    data = {key: ("sample", np.where(failed, np.nan, values[key]).astype(float), {"units": UNITS[key]})
+            for key in (*METRIC_KEYS, *EXTRA_KEYS)}
+    return xr.Dataset(data, coords={"sample": run["sample"].values},
+                      attrs={"manoeuvre": manoeuvre.name, "model": run.attrs.get("model", "")})
 
 
 def metrics_dict(metrics: xr.Dataset, sample: int = 0) -> dict[str, float]:
