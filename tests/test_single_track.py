@@ -206,8 +206,9 @@ def test_turn_turns_left_by_about_ninety_degrees():
     assert float(run.y_front_axle[-1]) > 50  # left is +y
 
 
-def test_constant_inputs_equal_static_loads_and_added_mass_equals_heavier_semitrailer():
-    """DriveInputs with m_add,2 = X and the static loads of m2 + X reproduce the run with m2 + X."""
+def test_constant_inputs_equal_static_loads_and_added_mass_at_cog_equals_heavier_semitrailer():
+    """With added_mass_at="cog", DriveInputs with m_add,2 = X and the static loads of m2 + X reproduce
+    the run with m2 + X."""
     man = NinetyDegreeTurn()
     t = man.time_grid(0.01)
     extra = np.array([0.0, 12000.0])
@@ -215,10 +216,37 @@ def test_constant_inputs_equal_static_loads_and_added_mass_equals_heavier_semitr
     fz = static_axle_loads(P, per_sample={"m2": P.m2 + extra})
     inputs = DriveInputs(t=t, vx=np.full((2, t.size), man.speed), fz=np.repeat(fz[:, :, None], t.size, 2),
                          m_add=np.column_stack([np.zeros(2), extra]))
-    driven = simulate_abstract(P, man, inputs=inputs)
+    driven = simulate_abstract(P, man, inputs=inputs, added_mass_at="cog")
     for name in ("yaw_rate1", "ay2", "y_rear_axle"):
         np.testing.assert_allclose(driven[name], heavy[name], rtol=1e-10, atol=1e-12)
     np.testing.assert_array_equal(driven.m_add2, extra)
+
+
+def test_added_mass_at_fifth_wheel_equals_point_mass_at_king_pin_on_the_semitrailer():
+    """A point mass X at the coupling point is one physical system whichever unit carries it: the
+    tractor with m_add,1 = X placed at the fifth wheel ("load-points") must reproduce a semitrailer
+    carrying X at its king pin (CoG moved forward, lever arms and yaw inertia by the parallel-axis
+    rule), when both get the same axle loads and physical yaw inertias."""
+    man = NinetyDegreeTurn()
+    t = man.time_grid(0.01)
+    X = 6000.0
+    e2 = X * P.lc21 / (P.m2 + X)  # semitrailer CoG moves forward towards the king pin
+    trailer_carries = {"m2": np.array([P.m2 + X]), "lc21": np.array([P.lc21 - e2]),
+                       "Izz2": np.array([P.Izz2 + P.m2 * e2**2 + X * (P.lc21 - e2) ** 2]),
+                       **{k: np.array([getattr(P, k) + e2]) for k in ("l21", "l22", "l23")}}
+    fz = static_axle_loads(P, per_sample=trailer_carries)
+    a = simulate_abstract(P, man, per_sample=trailer_carries)
+    e1 = X * P.lc12 / (P.m1 + X)  # tractor CoG moves rearward towards the fifth wheel
+    inputs = DriveInputs(t=t, vx=np.full((1, t.size), man.speed), fz=np.repeat(fz[:, :, None], t.size, 2),
+                         m_add=np.array([[X, 0.0]]))
+    b = simulate_abstract(P, man, inputs=inputs,
+                          per_sample={"Izz1": np.array([P.Izz1 + P.m1 * e1**2 + X * (P.lc12 - e1) ** 2])})
+    for name in ("yaw_rate1", "yaw_rate2", "ay1", "articulation", "x_front_axle", "y_front_axle",
+                 "x_rear_axle", "y_rear_axle"):
+        np.testing.assert_allclose(b[name], a[name], rtol=1e-9, atol=1e-9, err_msg=name)
+    # the placement matters: the literal reading (m_add,1 at the tractor CoG) is another vehicle
+    c = simulate_abstract(P, man, inputs=inputs, added_mass_at="cog")
+    assert np.max(np.abs(c.yaw_rate1 - a.yaw_rate1)) > 1e-3
 
 
 def test_speed_profile_input_changes_the_response():

@@ -29,7 +29,15 @@ Tyres (Eqs. 3.12–3.15), sign convention
 Axle loads and added masses (§4.2)
     With ``DriveInputs`` (from a reference run) the axle normal forces F_z(t) and the speed come from
     the reference and the unit masses become m_i + m_add,i; yaw inertias are unchanged, as in the
-    thesis. Without inputs the loads are static: the semitrailer rests on the king pin and on its
+    thesis. §4.2 does not say where the added masses sit; by default (``added_mass_at="load-points"``)
+    each is placed where its weight reaches the axles — m_add,1 (the king-pin share of the payload) at
+    the fifth wheel, m_add,2 (the tridem share) at the tridem centroid — so the unit CoGs move rearward
+    by e_i = m_add,i · d_i / (m_i + m_add,i) and the lever arms l_ij, l_c,ij are measured from the moved
+    CoGs. Those two point masses carry the payload's weight *and* its lateral inertia force to the axles
+    in the same proportions as the real payload (lever rule), which placing m_add,1 at the tractor CoG
+    (``added_mass_at="cog"``, the literal reading) does not: there the steer axle would take ~70 % of a
+    king-pin load that really loads it by ~15 %. Accelerations ``ay1``/``ay2`` are reported at the
+    unladen CoGs (a_y + e_i · dr_i/dt), where the reference reports them. Without inputs the loads are static: the semitrailer rests on the king pin and on its
     tridem, which is statically indeterminate (§4.2), so the tridem is assumed to share its load
     equally (resultant at the mean axle position); the king-pin load then loads the tractor at the
     fifth wheel and the tractor's two axles follow from its equilibrium (:func:`static_axle_loads`).
@@ -43,6 +51,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import fields
+from typing import Literal
 
 import numpy as np
 import xarray as xr
@@ -76,7 +85,8 @@ def _rhs(y, delta, cd, u, du, fz, p, madd, dy):
     """Eq. 3.19 for one sample: writes dx/dt into ``dy`` and returns (ay1, ay2) [m/s²].
 
     y: state (STATE_NAMES); delta [rad] and cd = cos(delta); u = vx1 [m/s]; du = dvx1/dt [m/s²];
-    fz: 5 axle loads [N]; p: parameters in PARAM_NAMES order; madd: (m_add1, m_add2) [kg].
+    fz: 5 axle loads [N]; p: parameters in PARAM_NAMES order followed by the CoG shifts (e1, e2) [m]
+    (:func:`kernel_params`); madd: (m_add1, m_add2) [kg].
     """
     psi1 = y[2]
     v1 = y[3]
@@ -85,6 +95,8 @@ def _rhs(y, delta, cd, u, du, fz, p, madd, dy):
     r2 = y[6]
     m1 = p[0] + madd[0]
     m2 = p[1] + madd[1]
+    e1 = p[16]  # distance of the reporting point (unladen CoG) ahead of the CoG [m]
+    e2 = p[17]
     izz1 = p[2]
     izz2 = p[3]
     l11 = p[4]
@@ -153,7 +165,7 @@ def _rhs(y, delta, cd, u, du, fz, p, madd, dy):
     dy[5] = dphi
     dy[6] = dr2
     dv2 = c * dv1 - lc12 * c * dr1 - lc21 * dr2 + e_v
-    return dv1 + r1 * u, dv2 + r2 * u2
+    return dv1 + r1 * u + e1 * dr1, dv2 + r2 * u2 + e2 * dr2
 
 
 @njit(cache=True, error_model="numpy")
@@ -191,7 +203,7 @@ def _write_outputs(out, i, k, y, ay1, ay2, p):
 def _integrate(params, steer, cos_steer, vx, dvx, fz, madd, h, out, fail_code, fail_step):
     """RK4 over samples in parallel.
 
-    params (n|1, 16); steer, cos_steer (M,): δ and cos δ on the stage grid (M = 2N + 1);
+    params (n|1, 18) from :func:`kernel_params`; steer, cos_steer (M,): δ and cos δ on the stage grid (M = 2N + 1);
     vx, dvx (n|1, M|1); fz (n|1, 5, M|1) (one column: constant in time); madd (n|1, 2);
     out (9, n, N + 1) is filled; fail_code/fail_step (n,) receive the failure flags.
     """
@@ -313,6 +325,37 @@ def _param_matrix(params: AbstractParams, per_sample: dict[str, np.ndarray] | No
     return cols
 
 
+AddedMassPlacement = Literal["load-points", "cog"]
+
+
+def kernel_params(cols: np.ndarray, madd: np.ndarray, added_mass_at: AddedMassPlacement = "load-points"
+                  ) -> np.ndarray:
+    """Kernel parameter rows (n, 18): ``cols`` (n|1, 16) with the lever arms measured from the CoGs
+    moved by the added masses (module docstring, §4.2), followed by the CoG shifts e1, e2 [m].
+
+    ``"load-points"``: m_add,1 at the fifth wheel (d_1 = lc12), m_add,2 at the tridem centroid
+    (d_2 = (l21 + l22 + l23)/3), e_i = m_add,i d_i / (m_i + m_add,i); ``"cog"``: e_i = 0.
+    """
+    if added_mass_at not in ("load-points", "cog"):
+        raise ParameterError("added_mass_at", added_mass_at, "must be 'load-points' or 'cog'", "argument")
+    n = max(cols.shape[0], madd.shape[0])
+    k = np.array(np.broadcast_to(cols, (n, cols.shape[1])), dtype=float)
+    ma = np.broadcast_to(np.asarray(madd, dtype=float), (n, 2))
+    ix = {name: j for j, name in enumerate(PARAM_NAMES)}
+    e = np.zeros((n, 2))
+    if added_mass_at == "load-points":
+        lbar = (k[:, ix["l21"]] + k[:, ix["l22"]] + k[:, ix["l23"]]) / 3.0
+        e[:, 0] = ma[:, 0] * k[:, ix["lc12"]] / (k[:, ix["m1"]] + ma[:, 0])
+        e[:, 1] = ma[:, 1] * lbar / (k[:, ix["m2"]] + ma[:, 1])
+        k[:, ix["l11"]] += e[:, 0]
+        k[:, ix["l12"]] -= e[:, 0]
+        k[:, ix["lc12"]] -= e[:, 0]
+        for name in ("l21", "l22", "l23"):
+            k[:, ix[name]] -= e[:, 1]
+        k[:, ix["lc21"]] += e[:, 1]
+    return np.ascontiguousarray(np.hstack([k, e]))
+
+
 def _sample_count(inputs: DriveInputs | None, n_samples: int | None,
                   per_sample: dict[str, np.ndarray] | None) -> int:
     candidates = {}
@@ -362,7 +405,8 @@ def _check_inputs(inputs: DriveInputs, t: np.ndarray, params: np.ndarray) -> Non
 
 def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float = DEFAULT_DT,
                       inputs: DriveInputs | None = None, n_samples: int | None = None,
-                      per_sample: dict[str, np.ndarray] | None = None) -> xr.Dataset:
+                      per_sample: dict[str, np.ndarray] | None = None,
+                      added_mass_at: AddedMassPlacement = "load-points") -> xr.Dataset:
     """Simulate the abstract model for a batch of samples (thesis §3.2; inputs as §4.2/§5.2.1).
 
     Parameters
@@ -374,6 +418,8 @@ def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float
                 it: constant speed ``manoeuvre.speed``, static axle loads, m_add = 0.
     n_samples:  number of samples when neither ``inputs`` nor ``per_sample`` fixes it.
     per_sample: per-sample values (n,) of any :class:`AbstractParams` field, e.g. ``{"Ccy11": ...}``.
+    added_mass_at: where the added masses sit, ``"load-points"`` (default) or ``"cog"`` (module
+                docstring).
 
     Returns
     -------
@@ -413,10 +459,14 @@ def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float
     out = np.empty((len(_OUT), n, t.size))
     fail_code = np.zeros(n, dtype=np.int64)
     fail_step = np.full(n, -1, dtype=np.int64)
-    _integrate(np.ascontiguousarray(cols), steer_stage, np.cos(steer_stage), np.ascontiguousarray(vx_stage),
+    kparams = kernel_params(cols, madd, added_mass_at)
+    _integrate(kparams, steer_stage, np.cos(steer_stage), np.ascontiguousarray(vx_stage),
                np.ascontiguousarray(dvx_stage), np.ascontiguousarray(fz_stage),
                np.ascontiguousarray(madd), float(dt), out, fail_code, fail_step)
 
+    # the moved CoG starts at the origin; translate so the unladen CoG does, as in the reference
+    out[_OUT.index("x_front_axle")] -= kparams[:, 16:17]
+    out[_OUT.index("x_rear_axle")] -= kparams[:, 16:17]
     failed = fail_code > 0
     reasons = [f"{_FAIL_REASONS[int(c)]} at t = {t[s]:.4g} s" if c else ""
                for c, s in zip(fail_code, fail_step, strict=True)]
@@ -440,7 +490,8 @@ def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float
 
 def make_rhs(params: AbstractParams, manoeuvre: Manoeuvre, *, fz: np.ndarray | None = None,
              m_add: tuple[float, float] = (0.0, 0.0),
-             speed: Callable[[float], tuple[float, float]] | None = None
+             speed: Callable[[float], tuple[float, float]] | None = None,
+             added_mass_at: AddedMassPlacement = "load-points",
              ) -> Callable[[float, np.ndarray], np.ndarray]:
     """The same right-hand side as :func:`simulate_abstract` for one sample, as ``f(t, x) -> dx/dt``.
 
@@ -448,9 +499,10 @@ def make_rhs(params: AbstractParams, manoeuvre: Manoeuvre, *, fz: np.ndarray | N
     (default: the manoeuvre's constant speed). The initial state is ``np.zeros(7)``
     (:data:`STATE_NAMES`). Meant for per-sample integrators such as ``scipy.integrate.solve_ivp``.
     """
-    p = np.array([getattr(params, name) for name in PARAM_NAMES], dtype=float)
-    loads = static_axle_loads(params)[0] if fz is None else np.asarray(fz, dtype=float)
     ma = np.asarray(m_add, dtype=float)
+    p = kernel_params(np.array([[getattr(params, name) for name in PARAM_NAMES]], dtype=float),
+                      ma[None, :], added_mass_at)[0]
+    loads = static_axle_loads(params)[0] if fz is None else np.asarray(fz, dtype=float)
     v0 = float(manoeuvre.speed)
 
     def f(t: float, x: np.ndarray) -> np.ndarray:
