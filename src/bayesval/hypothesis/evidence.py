@@ -1,0 +1,72 @@
+"""Bayes factor → confidence κ, evidence category (Table 2.1) and the model-comparison decision.
+
+Everything works from log10 B01 so that extreme evidence (|log10 B01| in the thousands) never
+overflows: κ = p(H0 | y) = expit(ln B01 + logit p(H0))  (Eq. 2.9; Eq. 2.10 for p(H0) = 0.5).
+"""
+
+from __future__ import annotations
+
+import math
+
+from scipy import special
+
+from bayesval.errors import ParameterError
+
+#: Table 2.1: lower bounds of B01 for each strength of evidence for H0; mirrored (1/B01) for H1.
+CATEGORIES: tuple[tuple[float, str], ...] = ((100.0, "extreme"), (30.0, "very strong"), (10.0, "strong"),
+                                             (3.0, "moderate"), (1.0, "anecdotal"))
+
+#: κ at or above which the abstract model is valid (§4.5: "at least strong", κ ≥ ~90 %).
+DEFAULT_THRESHOLD = 0.90
+
+
+def check_probability(name: str, value: float, source: str = "argument") -> float:
+    """``value`` as a float in the open interval (0, 1), else ParameterError naming ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a number in (0, 1)", source) from None
+    if not (0.0 < v < 1.0):
+        raise ParameterError(name, value, "must lie in the open interval (0, 1)", source)
+    return v
+
+
+def confidence(log10_bf01: float, prior_h0: float = 0.5) -> float:
+    """κ = p(H0 | y) as a fraction (Eq. 2.9), computed stably from log10 B01."""
+    prior_h0 = check_probability("prior_h0", prior_h0)
+    return float(special.expit(log10_bf01 * math.log(10.0) + special.logit(prior_h0)))
+
+
+def log10_posterior_odds(log10_bf01: float, prior_h0: float = 0.5) -> float:
+    """log10 of p(H0 | y)/p(H1 | y) = log10 B01 + log10 prior odds (Eq. 2.7)."""
+    return float(log10_bf01 + math.log10(prior_h0 / (1.0 - prior_h0)))
+
+
+def category(log10_bf01: float) -> str:
+    """Strength of evidence (Table 2.1) and the hypothesis it favours, e.g. "strong evidence for H0".
+
+    The mirror for H1 uses 1/B01 on the same bounds (1/3–1 anecdotal for H1, 1/10–1/3 moderate, ...).
+    """
+    if not math.isfinite(log10_bf01):
+        raise ParameterError("log10_bf01", log10_bf01, "must be finite")
+    favours = "H0" if log10_bf01 >= 0 else "H1"
+    mag = abs(log10_bf01)
+    if mag == 0.0:
+        return "no evidence either way"
+    name = next(n for bound, n in CATEGORIES if mag >= math.log10(bound))
+    return f"{name} evidence for {favours}"
+
+
+def decide(kappa: float, threshold: float = DEFAULT_THRESHOLD) -> str:
+    """``valid`` iff κ ≥ threshold (§4.5); ``invalid`` iff 1 − κ ≥ threshold; else ``inconclusive``."""
+    threshold = check_probability("threshold", threshold)
+    if kappa >= threshold:
+        return "valid"
+    if 1.0 - kappa >= threshold:
+        return "invalid"
+    return "inconclusive"
+
+
+def bf01_float(log10_bf01: float) -> float | None:
+    """B01 itself where it fits a float (|log10 B01| ≤ 300), else None."""
+    return float(10.0 ** log10_bf01) if abs(log10_bf01) <= 300 else None

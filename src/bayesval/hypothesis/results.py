@@ -1,0 +1,116 @@
+"""Result records of the hypothesis tests, each with ``to_dict()`` giving plain JSON types."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+
+def _clean(value: Any) -> Any:
+    """Recursively convert to JSON types; non-finite floats become None."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        try:
+            value = value.item()
+        except (ValueError, AttributeError):
+            pass
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+@dataclass
+class Diagnostics:
+    """Sampler diagnostics and whether they passed (thresholds in :mod:`bayesval.hypothesis.diagnostics`)."""
+
+    method: str                                   # "nuts", "quadrature", "model-index"
+    passed: bool = True
+    retried: bool = False
+    rhat_max: float | None = None
+    ess_bulk_min: float | None = None
+    ess_tail_min: float | None = None
+    divergences: int | None = None
+    draws: int | None = None
+    bound_fraction: dict[str, float] = field(default_factory=dict)   # share of draws piled at a bound
+    quadrature_error: float | None = None        # natural-log error estimate of the quadrature
+    messages: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return _clean(asdict(self))
+
+
+@dataclass
+class ParameterEstimationResult:
+    """HDI-vs-ROPE test (§2.1.4, §4.4): decision valid / invalid / inconclusive."""
+
+    family: str
+    eps: float
+    hdi: tuple[float, float]
+    hdi_prob: float
+    hdi_mcse: tuple[float, float]                 # Monte Carlo standard error of the bounds (0 if exact)
+    p_h0: float                                   # P(θ_l ≤ ε | y)
+    decision: str
+    method: str
+    diagnostics: Diagnostics
+    posterior_mean: float
+    warnings: list[str] = field(default_factory=list)
+    idata: Any = field(default=None, repr=False)  # arviz.InferenceData (posterior draws)
+
+    def to_dict(self) -> dict:
+        return _clean({"family": self.family, "eps": self.eps, "hdi": list(self.hdi),
+                       "hdi_prob": self.hdi_prob, "hdi_mcse": list(self.hdi_mcse), "p_h0": self.p_h0,
+                       "posterior_mean": self.posterior_mean, "decision": self.decision,
+                       "method": self.method, "diagnostics": self.diagnostics.to_dict(),
+                       "warnings": list(self.warnings)})
+
+
+@dataclass
+class ModelComparisonResult:
+    """Bayes-factor test (§2.2.3, §4.5) with confidence κ, Table 2.1 category and decision."""
+
+    family: str
+    eps: float
+    method: str
+    log10_bf01: float                             # finite; a bound when ``bf01_bound`` is set
+    log10_bf01_error: float                       # error estimate (quadrature) or MC standard error
+    bf01: float | None                            # only where it fits a float
+    bf01_bound: str | None                        # e.g. "B01 > 4000" when a chain never left one model
+    confidence: float                             # κ as a fraction (Eq. 2.9)
+    category: str
+    decision: str
+    prior_h0: float
+    threshold: float
+    diagnostics: Diagnostics
+    log_marginal_h0: float | None = None          # ln p(y | H0) (default method)
+    log_marginal_h1: float | None = None
+    warnings: list[str] = field(default_factory=list)
+    idata: Any = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        return _clean({"family": self.family, "eps": self.eps, "method": self.method,
+                       "log10_bf01": self.log10_bf01, "log10_bf01_error": self.log10_bf01_error,
+                       "bf01": self.bf01, "bf01_bound": self.bf01_bound, "confidence": self.confidence,
+                       "category": self.category, "decision": self.decision, "prior_h0": self.prior_h0,
+                       "threshold": self.threshold, "log_marginal_h0": self.log_marginal_h0,
+                       "log_marginal_h1": self.log_marginal_h1,
+                       "diagnostics": self.diagnostics.to_dict(), "warnings": list(self.warnings)})
+
+
+@dataclass
+class PPCResult:
+    """Posterior predictive check (§2.1.5, Eq. 2.5): Bayesian p-values Pr(T_sim ≥ T_obs | y)."""
+
+    p_values: dict[str, float]
+    observed: dict[str, float]
+    band: tuple[float, float]
+    biased: bool
+    excluded_from_decision: bool
+    n_draws: int
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        return _clean(asdict(self))
