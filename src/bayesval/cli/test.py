@@ -1,3 +1,88 @@
-"""`bayesval test` command (to be filled)."""
+"""`bayesval test DATA.csv --column d --family NAME --eps E`: the Bayesian interval hypothesis tests
+of one metric — parameter estimation (HDI vs ROPE, §4.4), model comparison (B01, κ, §4.5) and the
+posterior predictive check (Eq. 2.5) — printed as a decision table, optionally written as JSON."""
 
-from bayesval.cli._app import app  # noqa: F401
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from bayesval.cli._app import app
+from bayesval.errors import BayesvalError
+
+
+def run_tests(y, family: str, eps: float, method: str = "default", prior_h0: float = 0.5,
+              threshold: float = 0.9, random_seed: int | None = None, source: str = "argument") -> dict:
+    """The three analyses of one metric as the JSON sections ``parameter_estimation``,
+    ``model_comparison`` and ``ppc``."""
+    from bayesval.hypothesis import model_comparison, parameter_estimation, posterior_predictive_check
+
+    pe = parameter_estimation(y, family, eps, random_seed=random_seed, source=source)
+    mc = model_comparison(y, family, eps, prior_h0, method=method, threshold=threshold,
+                          random_seed=random_seed, source=source)
+    ppc = posterior_predictive_check(y, family, pe, random_seed=random_seed)
+    return {"data": {"source": source, "n": int(len(y))}, "family": family, "eps": eps,
+            "parameter_estimation": pe.to_dict(), "model_comparison": mc.to_dict(), "ppc": ppc.to_dict()}
+
+
+def _table(out: dict):
+    from rich.table import Table
+
+    pe, mc, ppc = out["parameter_estimation"], out["model_comparison"], out["ppc"]
+    t = Table(title=f"{out['family']}, ε = {out['eps']:g}, n = {out['data']['n']}")
+    t.add_column("test")
+    t.add_column("result")
+    t.add_column("decision")
+    lo, hi = pe["hdi"]
+    t.add_row("parameter estimation", f"{pe['hdi_prob']:.0%} HDI [{lo:.4g}, {hi:.4g}], "
+              f"P(θ ≤ ε | y) = {pe['p_h0']:.4g} ({pe['method']})", pe["decision"])
+    bf = mc["bf01_bound"] or (f"B01 = {mc['bf01']:.4g}" if mc["bf01"] is not None else "")
+    err = mc["log10_bf01_error"]
+    err_s = f" ± {err:.2g}" if err is not None else ""
+    t.add_row("model comparison", f"log10 B01 = {mc['log10_bf01']:.4g}{err_s} {bf}; κ = "
+              f"{100 * mc['confidence']:.2f} %; {mc['category']} ({mc['method']})", mc["decision"])
+    pv = ", ".join(f"{k} {v:.2f}" for k, v in ppc["p_values"].items())
+    t.add_row("posterior predictive", f"p-values: {pv}", "biased" if ppc["biased"] else "ok")
+    return t
+
+
+@app.command("test")
+def test(
+    data: Annotated[Path, typer.Argument(help="CSV file with a header line.")],
+    family: Annotated[str, typer.Option(help="Likelihood family (scipy.stats name, e.g. beta).")],
+    eps: Annotated[float, typer.Option(help="Upper limit ε of the ROPE [0, ε] (Table 5.4).")],
+    column: Annotated[str, typer.Option(help="Column holding the relative differences d.")] = "d",
+    method: Annotated[str, typer.Option(help="Model comparison: default (exact integration) or "
+                                              "model-index (the thesis's hierarchical model).")] = "default",
+    prior_h0: Annotated[float, typer.Option(help="Prior probability of H0.")] = 0.5,
+    threshold: Annotated[float, typer.Option(help="κ needed for 'valid' (§4.5).")] = 0.9,
+    seed: Annotated[int | None, typer.Option(help="Random seed.")] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the results as JSON here.")] = None,
+) -> None:
+    """Bayesian interval hypothesis tests of H0: θ_l ≤ ε for the data in one CSV column."""
+    from rich.console import Console
+
+    from bayesval.likelihood.data import read_column
+
+    console = Console()
+    try:
+        if method not in ("default", "model-index"):
+            from bayesval.errors import ParameterError
+
+            raise ParameterError("--method", method, "must be 'default' or 'model-index'", "command line")
+        y = read_column(data, column)
+        out = run_tests(y, family, eps, method, prior_h0, threshold, seed, source=f"{data}:{column}")
+    except BayesvalError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    console.print(_table(out))
+    for section in ("parameter_estimation", "model_comparison"):
+        for w in out[section]["warnings"]:
+            console.print(f"[yellow]warning ({section.replace('_', ' ')}):[/yellow] {w}")
+    console.print(out["ppc"]["note"])
+    if json_out is not None:
+        json_out.write_text(json.dumps(out, indent=2))
+        console.print(f"wrote {json_out}")
