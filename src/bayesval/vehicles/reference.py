@@ -111,14 +111,30 @@ def _mv(P, b, a0, a1, a2, a3):
             P[b + 12] * a0 + P[b + 13] * a1 + P[b + 14] * a2 + P[b + 15] * a3)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+N_WORK = 6 * 10   # scratch of the right-hand side: six per-wheel quantities for the ten wheel positions
+W_ALPHA, W_FZT, W_KMAX, W_NSIDE, W_FZ, W_FY = (q * 10 for q in range(6))
+
+
+@njit(cache=True, error_model="numpy")
 def rhs_nb(x, delta, vref, P, tp, flags, dx, aux):
     """Time derivative ``dx`` of the state ``x`` at road-wheel angle ``delta`` [rad].
 
     ``P`` is one sample's parameter row, ``tp`` the packed tyre coefficients, ``flags`` the
     reduction switches (rigid_roll, linear_tyres, small_angle_slip). ``aux`` receives
-    (ay1, ay2, ltr1, ltr2, wheel_lift) at this state. Straight-line scalar code: nothing is
-    allocated inside the right-hand side.
+    (ay1, ay2, ltr1, ltr2, wheel_lift) at this state. (Allocates its scratch; the batched
+    integrator calls :func:`rhs_work_nb` with a scratch it reuses.)
+    """
+    rhs_work_nb(x, delta, vref, P, tp, flags, dx, aux, np.empty(N_WORK))
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def rhs_work_nb(x, delta, vref, P, tp, flags, dx, aux, work):
+    """:func:`rhs_nb` with a caller-owned scratch ``work`` (N_WORK,).
+
+    Three passes over the wheels: slips and loads per axle; then the ten Magic-Formula forces in
+    one tight loop over independent wheels (so the processor overlaps them instead of waiting out
+    each evaluation's chain of divisions and arctangents); then the axle forces and moments.
+    Nothing is allocated.
     """
     rigid = flags[0] != 0
     linear = flags[1] != 0
@@ -171,6 +187,7 @@ def rhs_nb(x, delta, vref, P, tp, flags, dx, aux):
     dfz1 = 0.0
     dfz2 = 0.0
     lift = 0.0
+    # pass 1: slips (lagged), lateral load transfer and wheel loads per axle
     for j in range(5):
         a = AB + j * NA
         if j < 2:
@@ -225,16 +242,46 @@ def rhs_nb(x, delta, vref, P, tp, flags, dx, aux):
             lift = 1.0
         fzl = half_load - dfz
         fzr = half_load + dfz
-        if linear:
-            fyl = n_side * ky_tyre * al
-            fyr = n_side * ky_tyre * ar
+        wl = 2 * j
+        work[W_ALPHA + wl] = al
+        work[W_ALPHA + wl + 1] = ar
+        inv_n = 1.0 if n_side == 1.0 else 0.5
+        work[W_FZT + wl] = fzl * inv_n
+        work[W_FZT + wl + 1] = fzr * inv_n
+        work[W_KMAX + wl] = ky_fz0 * P[a + A_LKY]
+        work[W_KMAX + wl + 1] = ky_fz0 * P[a + A_LKY]
+        work[W_NSIDE + wl] = n_side
+        work[W_NSIDE + wl + 1] = n_side
+        work[W_FZ + wl] = fzl
+        work[W_FZ + wl + 1] = fzr
+        if j < 2:
+            dfz1 += 2.0 * dfz
         else:
-            kmax = ky_fz0 * P[a + A_LKY]
-            inv_n = 1.0 if n_side == 1.0 else 0.5
-            fyl = n_side * mf_force_nb(al, fzl * inv_n, inv_fz0, pcy1, pdy1, pdy2, pey1, pey2, kmax,
-                                       inv_fz_ky, lmu)
-            fyr = n_side * mf_force_nb(ar, fzr * inv_n, inv_fz0, pcy1, pdy1, pdy2, pey1, pey2, kmax,
-                                       inv_fz_ky, lmu)
+            dfz2 += 2.0 * dfz
+    # pass 2: the lateral force of every wheel position (independent of each other)
+    if linear:
+        for w in range(10):
+            work[W_FY + w] = work[W_NSIDE + w] * P[AB + (w // 2) * NA + A_KY] * work[W_ALPHA + w]
+    else:
+        for w in range(10):
+            work[W_FY + w] = work[W_NSIDE + w] * mf_force_nb(
+                work[W_ALPHA + w], work[W_FZT + w], inv_fz0, pcy1, pdy1, pdy2, pey1, pey2,
+                work[W_KMAX + w], inv_fz_ky, lmu)
+    # pass 3: axle forces and moments in the unit frames
+    for j in range(5):
+        a = AB + j * NA
+        if j < 2:
+            u, r = u1, r1
+        else:
+            u, r = u2, r2
+        xj = P[a + A_X]
+        yh = P[a + A_HALF]
+        uwl = u - yh * r
+        uwr = u + yh * r
+        fzl = work[W_FZ + 2 * j]
+        fzr = work[W_FZ + 2 * j + 1]
+        fyl = work[W_FY + 2 * j]
+        fyr = work[W_FY + 2 * j + 1]
         fxl = -fr * fzl if uwl >= 0.0 else fr * fzl
         fxr = -fr * fzr if uwr >= 0.0 else fr * fzr
         if j == 1:
@@ -250,12 +297,10 @@ def rhs_nb(x, delta, vref, P, tp, flags, dx, aux):
             fx1 += fxa
             fy1 += fya
             mz1 += mza
-            dfz1 += 2.0 * dfz
         else:
             fx2 += fxa
             fy2 += fya
             mz2 += mza
-            dfz2 += 2.0 * dfz
     fx1 -= P[GB + G_DRAG] * u1 * abs(u1)
 
     # generalised forces Q (u, v, r, phi) per unit
@@ -371,22 +416,23 @@ def simulate_batch_nb(P, x0, steer_half, dt, vref, tp, flags, geo, out, fail_cod
         xt = np.empty(N_STATE)
         aux = np.empty(5)
         scratch = np.empty(5)
+        work = np.empty(N_WORK)
         roll_limit = p[GB + G_ROLL_LIMIT]
         failed_at = -1
         for k in range(n_steps):
-            rhs_nb(x, steer_half[2 * k], vref, p, tp, flags, k1, aux)
+            rhs_work_nb(x, steer_half[2 * k], vref, p, tp, flags, k1, aux, work)
             _write(out, i, k, x, steer_half[2 * k], aux, geo)
             if aux[4] > 0.0 and math.isnan(lift_time[i]):
                 lift_time[i] = k * dt
             for m in range(N_STATE):
                 xt[m] = x[m] + 0.5 * dt * k1[m]
-            rhs_nb(xt, steer_half[2 * k + 1], vref, p, tp, flags, k2, scratch)
+            rhs_work_nb(xt, steer_half[2 * k + 1], vref, p, tp, flags, k2, scratch, work)
             for m in range(N_STATE):
                 xt[m] = x[m] + 0.5 * dt * k2[m]
-            rhs_nb(xt, steer_half[2 * k + 1], vref, p, tp, flags, k3, scratch)
+            rhs_work_nb(xt, steer_half[2 * k + 1], vref, p, tp, flags, k3, scratch, work)
             for m in range(N_STATE):
                 xt[m] = x[m] + dt * k3[m]
-            rhs_nb(xt, steer_half[2 * k + 2], vref, p, tp, flags, k4, scratch)
+            rhs_work_nb(xt, steer_half[2 * k + 2], vref, p, tp, flags, k4, scratch, work)
             ok = True
             for m in range(N_STATE):
                 x[m] += dt / 6.0 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
@@ -401,7 +447,7 @@ def simulate_batch_nb(P, x0, steer_half, dt, vref, tp, flags, geo, out, fail_cod
                 failed_at = k + 1
                 break
         if failed_at < 0:
-            rhs_nb(x, steer_half[2 * n_steps], vref, p, tp, flags, k1, aux)
+            rhs_work_nb(x, steer_half[2 * n_steps], vref, p, tp, flags, k1, aux, work)
             _write(out, i, n_steps, x, steer_half[2 * n_steps], aux, geo)
             if aux[4] > 0.0 and math.isnan(lift_time[i]):
                 lift_time[i] = n_steps * dt
@@ -623,10 +669,9 @@ class ReferenceModel:
         simulate_batch_nb(P, x0, steer_half, float(dt), float(manoeuvre.speed), self._tp, self._flags,
                           self._geo, out, fail_code, fail_time, lift_time)
         data = {name: out[k] for k, name in enumerate(TIME_VARS)}
+        after_failure = np.isnan(out[0])
         for j, a in enumerate(AXLES):
-            fz = np.repeat(P[:, AB + j * NA + A_FZ][:, None], t.size, axis=1)
-            fz[np.isnan(out[0])] = np.nan
-            data[f"fz_{a}"] = fz
+            data[f"fz_{a}"] = np.where(after_failure, np.nan, P[:, AB + j * NA + A_FZ][:, None])
         failed = fail_code != 0
         reasons = [f"{FAIL_REASONS[c]} at t = {ft:.2f} s" if c else ""
                    for c, ft in zip(fail_code, fail_time, strict=True)]
@@ -638,10 +683,11 @@ class ReferenceModel:
         units = {"m_add1": "kg", "m_add2": "kg", "payload_mass": "kg", "fz_fifth_wheel": "N",
                  "payload_fraction": "1", "mu_road": "1", "payload_cog_height": "m",
                  "payload_position": "m", **{f"ccy_{a}": "1/rad" for a in AXLES}}
-        for name, values in per_sample.items():
-            ds[name] = ("sample", np.asarray(values, float), {"units": units[name]})
-        ds["wheel_lift_time"] = ("sample", lift_time, {
-            "units": "s", "long_name": "first time a wheel lifted (load clamped at 0), NaN if never"})
+        # one update: assigning variables one by one re-aligns the Dataset every time
+        ds.update({name: ("sample", np.asarray(values, float), {"units": units[name]})
+                   for name, values in per_sample.items()})
+        ds.update({"wheel_lift_time": ("sample", lift_time, {
+            "units": "s", "long_name": "first time a wheel lifted (load clamped at 0), NaN if never"})})
         return ds
 
     # ---------------------------------------------------------------------------- for solve_ivp

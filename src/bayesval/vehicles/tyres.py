@@ -134,6 +134,41 @@ def cos_nb(x: float) -> float:
     return _sin_kernel(r)
 
 
+# --- arctangent in straight-line code (Cephes ``atan``, S. L. Moshier: reduction to |w| <= 0.66 by
+# atan x = pi/4 + atan((x - 1)/(x + 1)) or pi/2 - atan(1/x), then a degree 4/5 rational function in
+# w²). Error <= 1 ulp over the whole real line, like the library call, but inlined: the library
+# ``atan`` is an opaque call that costs most of a Magic-Formula evaluation ---
+_T3P8 = 2.41421356237309504880    # tan(3 pi/8)
+_MOREBITS = 6.123233995736765886130e-17   # pi/2 - float64(pi/2)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+def atan_nb(x: float) -> float:
+    """atan(x) [rad] for any finite x (absolute and relative error <= 1 ulp)."""
+    ax = abs(x)
+    if ax > _T3P8:
+        y0 = 0.5 * math.pi
+        w = -1.0 / ax
+        extra = _MOREBITS
+    elif ax <= 0.66:
+        y0 = 0.0
+        w = ax
+        extra = 0.0
+    else:
+        y0 = 0.25 * math.pi
+        w = (ax - 1.0) / (ax + 1.0)
+        extra = 0.5 * _MOREBITS
+    z = w * w
+    num = ((((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z
+             - 7.500855792314704667340e1) * z - 1.228866684490136173410e2) * z
+           - 6.485021904942025371773e1)
+    den = (((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z
+             + 4.328810604912902668951e2) * z + 4.853903996359136964868e2) * z
+           + 1.945506571482613964144e2)
+    r = y0 + (w * (z * num / den) + w + extra)
+    return r if x >= 0.0 else -r
+
+
 @njit(cache=True, fastmath=True, error_model="numpy", inline="always")
 def cornering_stiffness_nb(fz: float, tp: np.ndarray, lky: float) -> float:
     """Cornering stiffness Ky(Fz) [N/rad] of one tyre at load ``fz`` [N] (MF 5.2, Eq. 4.E25)."""
@@ -169,7 +204,7 @@ def mf_force_nb(alpha: float, fz: float, inv_fz0: float, c: float, pdy1: float, 
     # outer arctangent by the addition theorem, atan z = atan w + atan((z - w)/(1 + z w)) with
     # w = B a: for the small curvature E of truck tyres the correction argument is small and a
     # short series replaces the second library call (exact to < 1e-16 for |q| < 0.1)
-    atw = math.atan(ba)
+    atw = atan_nb(ba)
     z = ba - e * (ba - atw)
     q = (z - ba) / (1.0 + z * ba)
     if abs(q) < 0.1:
@@ -177,7 +212,7 @@ def mf_force_nb(alpha: float, fz: float, inv_fz0: float, c: float, pdy1: float, 
         corr = q * (1.0 - q2 * (1.0 / 3.0 - q2 * (0.2 - q2 * (1.0 / 7.0 - q2 * (1.0 / 9.0 - q2 * (
             1.0 / 11.0 - q2 * (1.0 / 13.0 - q2 * (1.0 / 15.0))))))))
     else:
-        corr = math.atan(q)
+        corr = atan_nb(q)
     arg = c * (atw + corr)
     if c <= 1.0:            # |arg| < pi/2, where the Taylor kernel alone is exact to 3e-16
         return d * _sin_kernel(arg)
