@@ -37,7 +37,8 @@ Axle loads and added masses (§4.2)
     in the same proportions as the real payload (lever rule), which placing m_add,1 at the tractor CoG
     (``added_mass_at="cog"``, the literal reading) does not: there the steer axle would take ~70 % of a
     king-pin load that really loads it by ~15 %. Accelerations ``ay1``/``ay2`` are reported at the
-    unladen CoGs (a_y + e_i · dr_i/dt), where the reference reports them. Without inputs the loads are static: the semitrailer rests on the king pin and on its
+    unladen CoGs (a_y + e_i · dr_i/dt), where the reference reports them. Without inputs the loads
+    are static: the semitrailer rests on the king pin and on its
     tridem, which is statically indeterminate (§4.2), so the tridem is assumed to share its load
     equally (resultant at the mean axle position); the king-pin load then loads the tractor at the
     fifth wheel and the tractor's two axles follow from its equilibrium (:func:`static_axle_loads`).
@@ -63,6 +64,7 @@ from bayesval.vehicles.inputs import DriveInputs
 from bayesval.vehicles.integration import rk4_combine, stage_slopes, stage_times, to_stage_grid
 from bayesval.vehicles.outputs import AXLES, DEFAULT_DT, make_dataset
 from bayesval.vehicles.params import AbstractParams, G
+from bayesval.vehicles.tyres import cos_nb, sin_nb
 
 #: order of the parameter columns passed to the compiled kernel (the fields of AbstractParams).
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(AbstractParams))
@@ -74,13 +76,16 @@ _N_STATE = 7
 _OUT = ("yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation",
         "x_front_axle", "y_front_axle", "x_rear_axle", "y_rear_axle")
 _FAIL_REASONS = {1: "state became non-finite", 2: "articulation angle exceeded 90 deg (jackknife)"}
+# fast-math flags that keep IEEE NaN/inf semantics (no 'nnan'/'ninf'): the divergence check relies
+# on non-finite values propagating through the right-hand side
+_SAFE_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 # ---------------------------------------------------------------------------------------------
 # right-hand side
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=_SAFE_FASTMATH, error_model="numpy")
 def _rhs(y, delta, cd, u, du, fz, p, madd, dy):
     """Eq. 3.19 for one sample: writes dx/dt into ``dy`` and returns (ay1, ay2) [m/s²].
 
@@ -107,8 +112,8 @@ def _rhs(y, delta, cd, u, du, fz, p, madd, dy):
     lc12 = p[9]
     lc21 = p[10]
 
-    c = np.cos(phi)
-    s = np.sin(phi)
+    c = cos_nb(phi)
+    s = sin_nb(phi)
     # fifth-wheel compatibility (Eq. 3.16): coupling-point velocity in the tractor frame is
     # (u, w); rotated into the semitrailer frame and moved to its CoG.
     w = v1 - lc12 * r1
@@ -116,11 +121,13 @@ def _rhs(y, delta, cd, u, du, fz, p, madd, dy):
     v2 = u * s + w * c - lc21 * r2
 
     # linear tyres, Eqs. 3.12-3.15 (sign convention: see module docstring)
-    f11 = -p[11] * fz[0] * ((v1 + l11 * r1) / u - delta)
-    f12 = -p[12] * fz[1] * ((v1 - l12 * r1) / u)
-    f21 = -p[13] * fz[2] * ((v2 - l21 * r2) / u2)
-    f22 = -p[14] * fz[3] * ((v2 - l22 * r2) / u2)
-    f23 = -p[15] * fz[4] * ((v2 - l23 * r2) / u2)
+    inv_u = 1.0 / u
+    inv_u2 = 1.0 / u2
+    f11 = -p[11] * fz[0] * ((v1 + l11 * r1) * inv_u - delta)
+    f12 = -p[12] * fz[1] * ((v1 - l12 * r1) * inv_u)
+    f21 = -p[13] * fz[2] * ((v2 - l21 * r2) * inv_u2)
+    f22 = -p[14] * fz[3] * ((v2 - l22 * r2) * inv_u2)
+    f23 = -p[15] * fz[4] * ((v2 - l23 * r2) * inv_u2)
     sf2 = f21 + f22 + f23
     mf2 = f21 * l21 + f22 * l22 + f23 * l23
 
@@ -151,12 +158,13 @@ def _rhs(y, delta, cd, u, du, fz, p, madd, dy):
     c23 = a12 * a13 - a11 * a23
     c33 = a11 * a22 - a12 * a12
     det = a11 * c11 + a12 * c12 + a13 * c13
-    dv1 = (c11 * b1 + c12 * b2 + c13 * b3) / det
-    dr1 = (c12 * b1 + c22 * b2 + c23 * b3) / det
-    dr2 = (c13 * b1 + c23 * b2 + c33 * b3) / det
+    inv_det = 1.0 / det
+    dv1 = (c11 * b1 + c12 * b2 + c13 * b3) * inv_det
+    dr1 = (c12 * b1 + c22 * b2 + c23 * b3) * inv_det
+    dr2 = (c13 * b1 + c23 * b2 + c33 * b3) * inv_det
 
-    cp = np.cos(psi1)
-    sp = np.sin(psi1)
+    cp = cos_nb(psi1)
+    sp = sin_nb(psi1)
     dy[0] = u * cp - v1 * sp
     dy[1] = u * sp + v1 * cp
     dy[2] = r1
@@ -191,19 +199,22 @@ def _write_outputs(out, i, k, y, ay1, ay2, p):
     out[2, i, k] = ay1
     out[3, i, k] = ay2
     out[4, i, k] = y[5]
-    out[5, i, k] = y[0] + p[4] * np.cos(psi1)
-    out[6, i, k] = y[1] + p[4] * np.sin(psi1)
-    xc = y[0] - p[9] * np.cos(psi1)
-    yc = y[1] - p[9] * np.sin(psi1)
-    out[7, i, k] = xc - (p[10] + p[8]) * np.cos(psi2)
-    out[8, i, k] = yc - (p[10] + p[8]) * np.sin(psi2)
+    c1 = cos_nb(psi1)
+    s1 = sin_nb(psi1)
+    out[5, i, k] = y[0] + p[4] * c1
+    out[6, i, k] = y[1] + p[4] * s1
+    xc = y[0] - p[9] * c1
+    yc = y[1] - p[9] * s1
+    out[7, i, k] = xc - (p[10] + p[8]) * cos_nb(psi2)
+    out[8, i, k] = yc - (p[10] + p[8]) * sin_nb(psi2)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _integrate(params, steer, cos_steer, vx, dvx, fz, madd, h, out, fail_code, fail_step):
     """RK4 over samples in parallel.
 
-    params (n|1, 18) from :func:`kernel_params`; steer, cos_steer (M,): δ and cos δ on the stage grid (M = 2N + 1);
+    params (n|1, 18) from :func:`kernel_params`; steer, cos_steer (M,): δ and cos δ on the stage grid
+    (M = 2N + 1);
     vx, dvx (n|1, M|1); fz (n|1, 5, M|1) (one column: constant in time); madd (n|1, 2);
     out (9, n, N + 1) is filled; fail_code/fail_step (n,) receive the failure flags.
     """
@@ -382,17 +393,19 @@ def _check_inputs(inputs: DriveInputs, t: np.ndarray, params: np.ndarray) -> Non
                              ("m_add", inputs.m_add, (n, 2))):
         if np.shape(arr) != shape:
             raise ParameterError(f"inputs.{name}", np.shape(arr), f"expected shape {shape}", "inputs")
+        if np.isfinite(arr).all():  # the common case, without building the index list
+            continue
         bad = np.argwhere(~np.isfinite(arr))
         if bad.size:
             idx = tuple(int(b) for b in bad[0])
             raise ParameterError(f"inputs.{name}{list(idx)}", float(arr[idx]), "must be finite", "inputs")
-    bad = np.argwhere(inputs.vx <= 0)
-    if bad.size:
+    bad = np.argwhere(inputs.vx <= 0) if (inputs.vx <= 0).any() else ()
+    if len(bad):
         i, k = bad[0]
         raise ParameterError(f"inputs.vx[{i}, {k}]", float(inputs.vx[i, k]),
                              "speed must be > 0 (the slips of Eqs. 3.14/3.15 divide by it)", "inputs")
-    bad = np.argwhere(inputs.fz < 0)
-    if bad.size:
+    bad = np.argwhere(inputs.fz < 0) if (inputs.fz < 0).any() else ()
+    if len(bad):
         i, a, k = bad[0]
         raise ParameterError(f"inputs.fz_{AXLES[a]}[{i}, {k}]", float(inputs.fz[i, a, k]),
                              "axle load must be >= 0", "inputs")
@@ -482,9 +495,10 @@ def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float
                       attrs={"manoeuvre": manoeuvre.name, "dt": float(dt),
                              "axle_loads": "static" if inputs is None else "inputs"})
     m_add_full = np.broadcast_to(madd, (n, 2))
-    ds["m_add1"] = ("sample", np.array(m_add_full[:, 0]), {"units": "kg", "long_name": "added tractor mass"})
-    ds["m_add2"] = ("sample", np.array(m_add_full[:, 1]), {"units": "kg",
-                                                           "long_name": "added semitrailer mass"})
+    ds.update({"m_add1": ("sample", np.array(m_add_full[:, 0]), {"units": "kg",
+                                                                 "long_name": "added tractor mass"}),
+               "m_add2": ("sample", np.array(m_add_full[:, 1]), {"units": "kg",
+                                                                 "long_name": "added semitrailer mass"})})
     return ds
 
 
