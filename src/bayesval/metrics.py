@@ -29,6 +29,8 @@ Keys (Table 5.4 order first, :data:`METRIC_KEYS`; extra keys :data:`EXTRA_KEYS` 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 import xarray as xr
 from numba import njit, prange
@@ -312,12 +314,15 @@ def max_offtracking(xf: np.ndarray, yf: np.ndarray, xr: np.ndarray, yr: np.ndarr
 # the Dataset API
 
 
-def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre) -> xr.Dataset:
+def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] | None = None) -> xr.Dataset:
     """All metrics of a run, per sample: dims (sample,), one variable per key with ``units``.
 
     ``run`` is a (sample, time) Dataset of :mod:`bayesval.vehicles.outputs`; ``manoeuvre`` supplies
     the plateau window of the final value M_f. Failed samples (``run.failed``) give NaN.
+    ``keys`` restricts the result to those metric keys (unknown ones are left out), computing only
+    what they need; ``None`` gives every key of :data:`METRIC_KEYS` and :data:`EXTRA_KEYS`.
     """
+    wanted = set((*METRIC_KEYS, *EXTRA_KEYS) if keys is None else keys)
     t = run["time"].values
     n = run.sizes["sample"]
     failed = run["failed"].values.astype(bool) if "failed" in run else np.zeros(n, bool)
@@ -332,12 +337,18 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre) -> xr.Dataset:
     for sig, var in SIGNALS.items():
         y = np.asarray(run[var].values, dtype=float)
         peaks[sig] = peak_abs(y)
+        if f"peak_time_{sig}" in wanted:
+            values[f"peak_time_{sig}"] = peak_time(t, y) - t_on
+        normalised = {f"overshoot_{sig}", f"settling_time_{sig}", f"rise_time_{sig}"} & wanted
+        if not normalised:
+            continue
         with np.errstate(invalid="ignore", divide="ignore"):
             z = y / final_value(t, y, plateau)[:, None]
-        values[f"peak_time_{sig}"] = peak_time(t, y) - t_on
-        values[f"overshoot_{sig}"] = overshoot_percent(z, start, stop)
-        values[f"settling_time_{sig}"] = settling_time(t, z, start, stop)
-        if sig.startswith("lat_acc"):
+        if f"overshoot_{sig}" in wanted:
+            values[f"overshoot_{sig}"] = overshoot_percent(z, start, stop)
+        if f"settling_time_{sig}" in wanted:
+            values[f"settling_time_{sig}"] = settling_time(t, z, start, stop)
+        if sig.startswith("lat_acc") and f"rise_time_{sig}" in wanted:
             values[f"rise_time_{sig}"] = rise_time(t, z, start, stop)
 
     values["peak_yaw_rate_tractor"] = peaks["yaw_rate_tractor"]
@@ -346,13 +357,14 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre) -> xr.Dataset:
     values["peak_lat_acc_trailer"] = peaks["lat_acc_trailer"]
     with np.errstate(invalid="ignore", divide="ignore"):
         values["rearward_amplification"] = peaks["lat_acc_trailer"] / peaks["lat_acc_tractor"]
-    values["peak_low_speed_offtracking"] = max_offtracking(
-        run["x_front_axle"].values, run["y_front_axle"].values,
-        run["x_rear_axle"].values, run["y_rear_axle"].values)
+    if "peak_low_speed_offtracking" in wanted:
+        values["peak_low_speed_offtracking"] = max_offtracking(
+            run["x_front_axle"].values, run["y_front_axle"].values,
+            run["x_rear_axle"].values, run["y_rear_axle"].values)
 
     # Built in one go: adding variables one at a time re-aligns the Dataset on every assignment.
     data = {key: ("sample", np.where(failed, np.nan, values[key]).astype(float), {"units": UNITS[key]})
-            for key in (*METRIC_KEYS, *EXTRA_KEYS)}
+            for key in (*METRIC_KEYS, *EXTRA_KEYS) if key in wanted}
     return xr.Dataset(data, coords={"sample": run["sample"].values},
                       attrs={"manoeuvre": manoeuvre.name, "model": run.attrs.get("model", "")})
 

@@ -83,26 +83,29 @@ def check_study(study: Study) -> None:
 
 def _metrics(run: xr.Dataset, study: Study, which: str) -> xr.DataArray:
     """Study metrics of a run as a (sample, metric) DataArray (units in ``attrs['units']``)."""
-    from bayesval.metrics import compute_metrics
+    from bayesval.metrics import EXTRA_KEYS, METRIC_KEYS, compute_metrics
 
-    m = compute_metrics(run, study.manoeuvre)
+    m = compute_metrics(run, study.manoeuvre, keys=study.metric_keys)  # only what the study uses
     missing = [k for k in study.metric_keys if k not in m]
     if missing:
         raise study.error(
             ("metrics", missing[0]),
             missing[0],
-            f"compute_metrics does not provide it (has {sorted(m.data_vars)})",
+            f"compute_metrics does not provide it (has {sorted((*METRIC_KEYS, *EXTRA_KEYS))})",
         )
-    arr = xr.concat(
-        [m[k].astype(float).drop_vars([c for c in m[k].coords if c != "sample"]) for k in study.metric_keys],
-        dim="metric",
+    keys = list(study.metric_keys)
+    # stacked in numpy: xr.concat over the metrics costs more than computing them
+    values = np.stack([np.asarray(m[k].values, dtype=float) for k in keys], axis=1)
+    return xr.DataArray(
+        values,
+        dims=("sample", "metric"),
+        coords={"sample": m["sample"].values, "metric": keys},
+        name=keys[0],  # as xr.concat named it
+        attrs={
+            "long_name": f"metrics of the {which} model",
+            "units": ", ".join(f"{k}: {m[k].attrs.get('units', '')}" for k in keys),
+        },
     )
-    arr = arr.assign_coords(metric=list(study.metric_keys)).transpose("sample", "metric")
-    arr.attrs = {
-        "long_name": f"metrics of the {which} model",
-        "units": ", ".join(f"{k}: {m[k].attrs.get('units', '')}" for k in study.metric_keys),
-    }
-    return arr
 
 
 def _usable(inputs: DriveInputs) -> np.ndarray:
