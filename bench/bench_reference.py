@@ -4,7 +4,8 @@ side (``ReferenceModel.rhs_callable``), in the same run.
 
 The solve_ivp loop is timed on a subset (``N_IVP`` samples) and scaled to ``N_SAMPLES`` (reported as
 such). Memory: tracemalloc peak of a batched run (numpy allocations included) and the process RSS.
-Target: the batched reference well under 3.5 s wall for 1000 samples on 2 cores. On a shared
+Target: the batched reference well under 3.5 s wall for 1000 samples on 2 cores, and the reference
+plus the abstract model it drives (one test case) under 5 s. On a shared
 machine the wall time depends on the others' load, so CPU seconds are reported beside it
 (``batched_rk4_wall_on_idle_cores_s`` = CPU seconds / threads) and the speed-up both ways.
 """
@@ -21,7 +22,10 @@ from scipy.integrate import solve_ivp
 
 from bayesval.manoeuvres import NinetyDegreeTurn
 from bayesval.metrics import compute_metrics
+from bayesval.vehicles.inputs import DriveInputs
+from bayesval.vehicles.params import AbstractParams
 from bayesval.vehicles.reference import IR1, ReferenceModel
+from bayesval.vehicles.single_track import simulate_abstract
 
 N_SAMPLES = 1000
 N_IVP = 10
@@ -45,6 +49,17 @@ def main() -> dict:
     batched = time.perf_counter() - t0
     batched_cpu = time.process_time() - c0
     rss1 = psutil.Process().memory_info().rss
+
+    # the abstract model driven by this reference run (speed, axle loads, added masses), as in a
+    # campaign's test case: the pair is what the "reference + abstract" target is about
+    inputs = DriveInputs.from_run(run)
+    simulate_abstract(AbstractParams(), man, dt=DT, inputs=DriveInputs(
+        t=inputs.t, vx=inputs.vx[:2], fz=inputs.fz[:2], m_add=inputs.m_add[:2]))  # compile / cache
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    simulate_abstract(AbstractParams(), man, dt=DT, inputs=inputs)
+    abstract = time.perf_counter() - t0
+    abstract_cpu = time.process_time() - c0
     del run
     tracemalloc.start()  # a second run for the memory peak (tracing slows allocations)
     run = model.simulate({"payload_fraction": payload}, man, dt=DT)
@@ -83,6 +98,13 @@ def main() -> dict:
         # the machine may be shared: CPU seconds over the cores is the wall time on idle cores
         "batched_rk4_wall_on_idle_cores_s": batched_cpu / numba.get_num_threads(),
         "target_wall_s": 3.5,
+        "abstract_driven_wall_s": abstract,
+        "abstract_driven_cpu_s": abstract_cpu,
+        "reference_plus_abstract_wall_s": batched + abstract,
+        "reference_plus_abstract_cpu_s": batched_cpu + abstract_cpu,
+        "reference_plus_abstract_wall_on_idle_cores_s":
+            (batched_cpu + abstract_cpu) / numba.get_num_threads(),
+        "reference_plus_abstract_target_wall_s": 5.0,
         "metrics_wall_s": metrics_s,
         "solve_ivp_subset_samples": N_IVP,
         "solve_ivp_subset_wall_s": ivp_subset,
