@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
@@ -13,8 +13,9 @@ from rich.table import Table
 
 from bayesval.cli._app import app
 from bayesval.errors import ParameterError
-from bayesval.likelihood.data import read_column
-from bayesval.likelihood.ranking import METRICS, Ranking, rank_families
+
+if TYPE_CHECKING:
+    from bayesval.likelihood.ranking import Ranking
 
 
 def _fmt(x: float | None, spec: str) -> str:
@@ -57,6 +58,11 @@ def fit(
     """Fit the likelihood families to one column of DATA by maximum likelihood and rank them."""
     err = Console(stderr=True)
     try:
+        # imported here: scipy.stats and the families take seconds to import, and every other
+        # command would pay for it at start-up
+        from bayesval.likelihood.data import read_column
+        from bayesval.likelihood.ranking import METRICS, rank_families
+
         if rank not in METRICS:
             raise ParameterError("--rank", rank, f"must be one of {', '.join(METRICS)}")
         names = None if families is None else [f.strip() for f in families.split(",") if f.strip()]
