@@ -99,6 +99,7 @@ class StatisticalModel:
         if self.priors is None:
             self.priors = dict(self.family.nuisance_priors(self.y))
         self.names = list(self.priors)
+        self._ll = self.family.loglike_function(self.y, self.constants, self.parameterisation)
 
     @property
     def n_nuisance(self) -> int:
@@ -115,7 +116,7 @@ class StatisticalModel:
             with np.errstate(all="ignore"):
                 extra = extra + prior.logpdf(eta) + logjac
         with np.errstate(all="ignore"):
-            ll = self.family.loglike(self.y, theta, nuisance, self.constants, self.parameterisation)
+            ll = self._ll(theta, nuisance)
         out = ll + extra
         return np.where(np.isfinite(out), out, -np.inf)
 

@@ -21,6 +21,7 @@ and returns the broadcast shape.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
@@ -28,6 +29,8 @@ import numpy as np
 from scipy import stats
 
 Parameterisation = Literal["location", "mean"]
+#: θ, nuisance dict → Σ_i log p(y_i | θ, nuisance) for one prepared dataset (see ``loglike_function``).
+LoglikeFunction = Callable[..., np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -44,10 +47,23 @@ class Prior:
     scale: float = 1.0
 
     def logpdf(self, x: np.ndarray) -> np.ndarray:
+        """log density at ``x`` (−inf outside the support, NaN for NaN), equal to scipy's
+        ``uniform(lower, upper − lower).logpdf`` / ``halfnorm(scale=scale).logpdf`` (closed forms:
+        building a frozen scipy distribution per call would dominate the quadrature's hot loop)."""
         x = np.asarray(x, dtype=float)
-        if self.kind == "uniform":
-            return stats.uniform(self.lower, self.upper - self.lower).logpdf(x)
-        return stats.halfnorm(scale=self.scale).logpdf(x)
+        with np.errstate(invalid="ignore"):
+            if self.kind == "uniform":
+                width = self.upper - self.lower
+                if not width > 0:
+                    return np.full(x.shape, np.nan)
+                inside = (x >= self.lower) & (x <= self.upper)
+                out = np.where(inside, -np.log(width), -np.inf)
+            else:
+                if not self.scale > 0:
+                    return np.full(x.shape, np.nan)
+                out = np.where(x >= 0, 0.5 * np.log(2.0 / np.pi) - np.log(self.scale)
+                               - 0.5 * (x / self.scale) ** 2, -np.inf)
+        return np.where(np.isnan(x), np.nan, out)
 
     def pymc(self, name: str):
         """Create this prior as a PyMC random variable (call inside a ``pm.Model`` context)."""
@@ -127,6 +143,22 @@ class Family(ABC):
         with np.errstate(all="ignore"):
             lp = self.scipy_dist.logpdf(y, **kw).sum(axis=-1)
         return np.where(np.isfinite(lp), lp, -np.inf)
+
+    def loglike_function(self, y: np.ndarray, constants: dict[str, float] | None = None,
+                         parameterisation: Parameterisation = "location") -> LoglikeFunction:
+        """``f(theta, nuisance=None)`` equal to ``loglike(y, theta, nuisance, constants,
+        parameterisation)``, prepared once per dataset and called many times (quadrature's hot loop).
+
+        This default is a closure over :meth:`loglike`; families override it with sufficient
+        statistics or direct formulas. ``loglike`` stays the reference implementation.
+        """
+        y = np.asarray(y, dtype=float)
+        constants = self.constants(y) if constants is None else constants
+
+        def loglike(theta, nuisance: dict[str, np.ndarray] | None = None) -> np.ndarray:
+            return self.loglike(y, theta, nuisance, constants, parameterisation)
+
+        return loglike
 
     @abstractmethod
     def pymc_dist(self, name: str, theta, nuisance: dict, constants: dict[str, float],

@@ -26,10 +26,12 @@ Conventions shared by every family (units: those of the data y, a relative diffe
 
 from __future__ import annotations
 
+import math
 import time
 from abc import abstractmethod
 from typing import ClassVar
 
+import numba
 import numpy as np
 from scipy import optimize, special, stats
 
@@ -96,6 +98,155 @@ def _as_f64(x):
     return pt.as_tensor_variable(np.asarray(x, dtype="float64"))
 
 
+# ----- fast log-likelihoods: sufficient statistics and direct formulas ------------------------
+_HALF_LOG_2PI = 0.5 * np.log(2.0 * np.pi)
+
+
+def _valid(ok, value, otherwise=np.nan):
+    """``value`` where the scipy argument check ``ok`` holds, else NaN (→ −inf in the caller)."""
+    return np.where(ok, value, otherwise)
+
+
+def _moments(y: np.ndarray) -> dict:
+    """n, mean, Σ(y − ȳ)² (so Σ(y − μ)² = Σ(y − ȳ)² + n(ȳ − μ)² without cancellation) and y."""
+    mean = float(np.mean(y))
+    return {"n": y.size, "mean": mean, "m2": float(np.sum((y - mean) ** 2)), "y": y}
+
+
+def _positive_stats(y: np.ndarray) -> dict:
+    """Sufficient statistics of the loc = 0 positive families: n, Σ log y, Σ y, Σ 1/y."""
+    return {"n": y.size, "log_y": float(np.sum(np.log(y))), "y": float(np.sum(y)),
+            "inv_y": float(np.sum(1.0 / y))}
+
+
+def _sorted_prefix(y: np.ndarray) -> dict:
+    """Sorted data and prefix sums of y − ȳ, for sums over y < μ and y ≥ μ in O(log n)."""
+    ys = np.sort(y)
+    mean = float(np.mean(y))
+    return {"n": ys.size, "ys": ys, "mean": mean, "prefix": np.concatenate(([0.0], np.cumsum(ys - mean)))}
+
+
+# log Φ(u) by cubic Hermite interpolation of (log Φ, (log Φ)' = φ/Φ) on a grid of step 1/256 over
+# [−40, 9] (absolute error < 1e-12, and branch-free so the sum vectorises); above 9 the table's
+# last value log Φ(9) ≈ −1.1e-19 (error < 1.2e-19), below −40 the asymptotic series of the Mills
+# ratio, term by term.
+_LN_LO, _LN_PER_UNIT = -40.0, 256.0
+_LN_N = int((9.0 - _LN_LO) * _LN_PER_UNIT)
+_ln_grid = _LN_LO + np.arange(_LN_N + 1) / _LN_PER_UNIT
+_LN_F = special.log_ndtr(_ln_grid)
+_LN_DF = np.exp(-0.5 * _ln_grid**2 - _HALF_LOG_2PI - _LN_F) / _LN_PER_UNIT     # derivative × step
+
+
+@numba.njit(cache=True, nogil=True)
+def _log_ndtr_1(u, table_f, table_df):
+    t = (u - _LN_LO) * _LN_PER_UNIT
+    if t >= 0.0 and t < _LN_N:
+        i = int(t)
+        s = t - i
+        r = 1.0 - s
+        return (r * r * ((1.0 + 2.0 * s) * table_f[i] + s * table_df[i])
+                + s * s * ((3.0 - 2.0 * s) * table_f[i + 1] - r * table_df[i + 1]))
+    if u > 0.0:
+        return -0.5 * math.erfc(u * 0.7071067811865476)
+    inv2 = 1.0 / (u * u)
+    series, term = 1.0, 1.0
+    for k in range(1, 12):
+        term *= -(2 * k - 1) * inv2
+        series += term
+    return -0.5 * u * u - math.log(-u) - 0.9189385332046728 + math.log(series)
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "nsz", "contract"})
+def _sum_log_ndtr_table(y, m, c, table_f, table_df):
+    """(Σ_i log Φ(c·(y_i − m)) from the table, #{u < −40 or NaN}): branch-free, so it vectorises.
+    u ≥ 9 takes the table's last value log Φ(9) ≈ −1.1e-19 (absolute error < 1.2e-19)."""
+    acc = 0.0
+    outside = 0
+    top = _LN_N - 1e-6
+    for i in range(y.size):
+        t = ((y[i] - m) * c - _LN_LO) * _LN_PER_UNIT
+        outside += not t >= 0.0
+        t = t if t > 0.0 else 0.0
+        t = t if t < top else top
+        k = int(t)
+        s = t - k
+        r = 1.0 - s
+        acc += (r * r * ((1.0 + 2.0 * s) * table_f[k] + s * table_df[k])
+                + s * s * ((3.0 - 2.0 * s) * table_f[k + 1] - r * table_df[k + 1]))
+    return acc, outside
+
+
+@numba.njit(cache=True, nogil=True)
+def _sum_log_ndtr(y, loc, slope, table_f, table_df):
+    """Σ_i log Φ(slope_j·(y_i − loc_j)) for each j (1-D float arrays)."""
+    out = np.empty(loc.size)
+    for j in range(loc.size):
+        acc, outside = _sum_log_ndtr_table(y, loc[j], slope[j], table_f, table_df)
+        if outside:                       # some u < −40 (or NaN): every term exactly, one by one
+            acc = 0.0
+            for i in range(y.size):
+                acc += _log_ndtr_1((y[i] - loc[j]) * slope[j], table_f, table_df)
+        out[j] = acc
+    return out
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "nsz", "contract"})
+def _block_product(y, start, stop, m, c):
+    """Π_{start ≤ i < stop} (1 + (c·(y_i − m))²): branch-free, so it vectorises."""
+    p = 1.0
+    for i in range(start, stop):
+        u = (y[i] - m) * c
+        p *= 1.0 + u * u
+    return p
+
+
+@numba.njit(cache=True, nogil=True)
+def _sum_log1p_square(y, loc, slope):
+    """Σ_i log(1 + (slope_j·(y_i − loc_j))²) for each j (1-D float arrays): one log per block of
+    16 products (error ~16 ulp per block), log1p term by term where a product would overflow."""
+    out = np.empty(loc.size)
+    n = y.size
+    for j in range(loc.size):
+        m, c = loc[j], slope[j]
+        acc = 0.0
+        for start in range(0, n, 16):
+            stop = min(start + 16, n)
+            p = _block_product(y, start, stop, m, c)
+            if p < 1e300:
+                acc += math.log(p)
+            else:                          # overflow, inf or NaN: term by term
+                for i in range(start, stop):
+                    u = (y[i] - m) * c
+                    acc += math.log1p(u * u)
+        out[j] = acc
+    return out
+
+
+def sum_log_ndtr(y: np.ndarray, loc, slope) -> np.ndarray:
+    """Σ_i log Φ(slope·(y_i − loc)), broadcast over ``loc`` and ``slope`` (skew-normal, Appendix A.2.4)."""
+    loc, slope = np.broadcast_arrays(np.asarray(loc, dtype=float), np.asarray(slope, dtype=float))
+    out = _sum_log_ndtr(y, np.ascontiguousarray(loc).ravel(), np.ascontiguousarray(slope).ravel(),
+                        _LN_F, _LN_DF)
+    return out.reshape(loc.shape)
+
+
+def sum_log1p_square(y: np.ndarray, loc, slope) -> np.ndarray:
+    """Σ_i log(1 + (slope·(y_i − loc))²), broadcast over ``loc`` and ``slope`` (Student t, Cauchy)."""
+    loc, slope = np.broadcast_arrays(np.asarray(loc, dtype=float), np.asarray(slope, dtype=float))
+    out = _sum_log1p_square(y, np.ascontiguousarray(loc).ravel(), np.ascontiguousarray(slope).ravel())
+    return out.reshape(loc.shape)
+
+
+def _split_sums(d: dict, mu):
+    """(Σ_{y<μ} (y − μ), Σ_{y≥μ} (y − μ), #{y < μ}) from :func:`_sorted_prefix` data, O(log n)."""
+    n, prefix = d["n"], d["prefix"]
+    k = np.searchsorted(d["ys"], np.where(np.isnan(mu), 0.0, mu), side="left")
+    m = mu - d["mean"]
+    below = prefix[k] - k * m
+    above = (prefix[n] - prefix[k]) - (n - k) * m
+    return below, above, k
+
+
 class _ScipyFamily(Family):
     """Shared machinery: support check, timing and log-likelihood of the fit."""
 
@@ -160,6 +311,43 @@ class _ScipyFamily(Family):
         with np.errstate(all="ignore"):
             return self._native_np(theta, nuisance, constants, parameterisation)
 
+    # ----- fast log-likelihood (the quadrature's hot loop) -----------------------------------
+    def _prepare(self, y: np.ndarray, constants: dict[str, float]) -> dict | None:
+        """Statistics of ``y`` for :meth:`_loglike_native`, or None to use the reference loglike."""
+        return None
+
+    def _loglike_native(self, d: dict, **native) -> np.ndarray:
+        """Σ_i log pdf(y_i) for native scipy parameters (arrays), from prepared data ``d``; NaN
+        where scipy's argument check fails, −inf where the data leave the support."""
+        raise NotImplementedError
+
+    def _inside_support(self, y: np.ndarray) -> bool:
+        lo, hi, _, _ = self.data_support
+        return bool(np.all(np.isfinite(y)) and np.all(y > lo) and np.all(y < hi))
+
+    def loglike_function(self, y: np.ndarray, constants: dict[str, float] | None = None,
+                         parameterisation: Parameterisation = "location"):
+        """Fast ``f(theta, nuisance)`` equal to :meth:`loglike`: sufficient statistics (O(1) per
+        value of θ), sorted data with prefix sums (O(log n)) or direct NumPy formulas (O(n), without
+        scipy's argument handling). Data on or outside the support's boundary use the reference."""
+        y = np.asarray(y, dtype=float)
+        constants = self.constants(y) if constants is None else constants
+        d = self._prepare(y, constants) if y.size and self._inside_support(y) else None
+        if d is None:
+            return super().loglike_function(y, constants, parameterisation)
+
+        def loglike(theta, nuisance: dict[str, np.ndarray] | None = None) -> np.ndarray:
+            nuisance = nuisance or {}
+            theta = np.asarray(theta, dtype=float)
+            shape = np.broadcast_shapes(theta.shape, *(np.shape(v) for v in nuisance.values()))
+            kw = {k: np.broadcast_to(np.asarray(v, dtype=float), shape)
+                  for k, v in self.native(theta, nuisance, constants, parameterisation).items()}
+            with np.errstate(all="ignore"):
+                lp = np.broadcast_to(self._loglike_native(d, **kw), shape)
+            return np.where(np.isfinite(lp), lp, -np.inf)
+
+        return loglike
+
     #: names of the unknown nuisance parameters (keys of :meth:`nuisance_priors`).
     nuisance_names: ClassVar[tuple[str, ...]] = ()
 
@@ -208,6 +396,14 @@ class Norm(_ScipyFamily):
         sigma = float(constants["sigma"])
         return {"loc": theta, "scale": _nan_where(sigma <= 0, np.full_like(theta, sigma))}
 
+    def _prepare(self, y, constants):
+        return _moments(y)
+
+    def _loglike_native(self, d, loc, scale):
+        n = d["n"]
+        ss = (d["m2"] + n * (d["mean"] - loc) ** 2) / scale**2
+        return _valid(scale > 0, -0.5 * ss - n * (np.log(scale) + _HALF_LOG_2PI))
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
 
@@ -243,6 +439,13 @@ class Beta(_ScipyFamily):
         kappa = theta * (1.0 - theta) / sigma**2 - 1.0
         invalid = (theta <= 0) | (theta >= 1) | (kappa <= 0)
         return {"a": _nan_where(invalid, theta * kappa), "b": _nan_where(invalid, (1.0 - theta) * kappa)}
+
+    def _prepare(self, y, constants):
+        return {"n": y.size, "log_y": float(np.sum(np.log(y))), "log_1my": float(np.sum(np.log1p(-y)))}
+
+    def _loglike_native(self, d, a, b):
+        ll = (a - 1.0) * d["log_y"] + (b - 1.0) * d["log_1my"] - d["n"] * special.betaln(a, b)
+        return _valid((a > 0) & (b > 0), ll)
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -304,6 +507,14 @@ class LaplaceAsymmetric(_ScipyFamily):
         return {"kappa": _nan_where(invalid, kappa), "loc": _nan_where(invalid, mu),
                 "scale": _nan_where(invalid, 1.0 / b)}
 
+    def _prepare(self, y, constants):
+        return _sorted_prefix(y)
+
+    def _loglike_native(self, d, kappa, loc, scale):
+        below, above, _ = _split_sums(d, loc)          # Σ (y − μ) over y < μ (≤ 0) and y ≥ μ (≥ 0)
+        ll = (below / kappa - kappa * above) / scale - d["n"] * (np.log(kappa + 1.0 / kappa) + np.log(scale))
+        return _valid((kappa > 0) & (scale > 0), ll)
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
 
@@ -364,6 +575,16 @@ class SkewNorm(_ScipyFamily):
         return {"a": _nan_where(invalid, alpha), "loc": _nan_where(invalid, mu),
                 "scale": _nan_where(invalid, sigma)}
 
+    def _prepare(self, y, constants):
+        return _moments(y)
+
+    def _loglike_native(self, d, a, loc, scale):
+        n = d["n"]
+        ss = (d["m2"] + n * (d["mean"] - loc) ** 2) / scale**2
+        ll = (sum_log_ndtr(d["y"], loc, a / scale) - 0.5 * ss                   # Σ log Φ(α(y − μ)/σ)
+              + n * (np.log(2.0) - _HALF_LOG_2PI - np.log(scale)))
+        return _valid(scale > 0, ll)
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
         import pytensor.tensor as pt
@@ -406,6 +627,20 @@ class Pareto(_ScipyFamily):
         m = nuisance["m"]
         invalid = (m <= 0) | (theta <= m)
         return {"b": _nan_where(invalid, theta / (theta - m)), "scale": _nan_where(invalid, m)}
+
+    def _prepare(self, y, constants):
+        y_min = float(np.min(y))
+        return {"n": y.size, "y_min": y_min, "y_max": float(np.max(y)),
+                "log_rel": float(np.sum(np.log(y / y_min)))}
+
+    def _loglike_native(self, d, b, scale):
+        n = d["n"]
+        log_rel = d["log_rel"] + n * np.log(d["y_min"] / scale)     # Σ log(y/m)
+        ll = n * np.log(b) - (b + 1.0) * log_rel - n * np.log(scale)
+        # scipy takes the log of the pdf b·x^(−b−1), smallest at max y: −inf where that underflows
+        underflow = b * (d["y_max"] / scale) ** (-b - 1.0) == 0
+        support = (d["y_min"] / scale >= 1.0) & ~underflow
+        return _valid((b > 0) & (scale > 0), np.where(support, ll, -np.inf))
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -457,6 +692,24 @@ class Triang(_ScipyFamily):
         invalid = (c01 < 0) | (c01 > 1)
         return {"c": _nan_where(invalid, c01), "loc": np.full_like(c01, lower),
                 "scale": np.full_like(c01, upper - lower)}
+
+    def _prepare(self, y, constants):
+        lower, upper = float(constants["lower"]), float(constants["upper"])
+        x = np.sort((y - lower) / (upper - lower))
+        if not (x[0] > 0 and x[-1] < 1):
+            return None
+        return {"n": x.size, "x": x, "lower": lower, "width": upper - lower,
+                "log_x": np.concatenate(([0.0], np.cumsum(np.log(x)))),                 # Σ_{i<k} log x_i
+                "log_1mx": np.concatenate((np.cumsum(np.log1p(-x)[::-1])[::-1], [0.0]))}  # Σ_{i≥k}
+
+    def _loglike_native(self, d, c, loc, scale):
+        # pdf 2x/c below the mode, 2(1 − x)/(1 − c) from it on; k = #{x < c} by bisection, O(log n)
+        n = d["n"]
+        k = np.searchsorted(d["x"], np.where(np.isnan(c), 0.0, c), side="left")
+        left = np.where(k > 0, d["log_x"][k] - k * np.log(c), 0.0)
+        right = np.where(k < n, d["log_1mx"][k] - (n - k) * np.log1p(-c), 0.0)
+        ok = (c >= 0) & (c <= 1) & (loc == d["lower"]) & (scale == d["width"])
+        return _valid(ok, n * (np.log(2.0) - np.log(scale)) + left + right)
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -510,6 +763,15 @@ class StudentT(_ScipyFamily):
         invalid = (sigma <= 0) | (nu <= 0) | ((parameterisation == "mean") & (nu <= 1))
         return {"df": _nan_where(invalid, nu), "loc": _nan_where(invalid, theta),
                 "scale": _nan_where(invalid, sigma)}
+
+    def _prepare(self, y, constants):
+        return {"n": y.size, "y": y}
+
+    def _loglike_native(self, d, df, loc, scale):
+        n = d["n"]
+        ll = (n * (np.log(special.poch(0.5 * df, 0.5)) - 0.5 * np.log(df * np.pi) - np.log(scale))
+              - 0.5 * (df + 1.0) * sum_log1p_square(d["y"], loc, 1.0 / (scale * np.sqrt(df))))
+        return _valid((df > 0) & (scale > 0), ll)
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -566,6 +828,13 @@ class Laplace(_LocScale):
         med = float(np.median(y))
         return {"loc": med, "scale": float(np.mean(np.abs(y - med)))}
 
+    def _prepare(self, y, constants):
+        return _sorted_prefix(y)
+
+    def _loglike_native(self, d, loc, scale):
+        below, above, _ = _split_sums(d, loc)
+        return _valid(scale > 0, (below - above) / scale - d["n"] * np.log(2.0 * scale))
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
 
@@ -580,6 +849,14 @@ class Logistic(_LocScale):
     location = "mu"
     location_doc = "θ_l = μ (= E[y]); scale s ~ HalfNormal(5·sd(y)) unknown"
     scale_name = "s"
+
+    def _prepare(self, y, constants):
+        return {"n": y.size, "y": y}
+
+    def _loglike_native(self, d, loc, scale):
+        x = -np.abs(d["y"] - loc[..., None]) / scale[..., None]
+        ll = np.sum(x - 2.0 * np.log1p(np.exp(x)), axis=-1) - d["n"] * np.log(scale)
+        return _valid(scale > 0, ll)
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -596,6 +873,14 @@ class GumbelR(_LocScale):
     location_doc = "θ_l = μ (scipy loc, the mode); scale β ~ HalfNormal(5·sd(y)) unknown; E[y] = μ + γβ"
     scale_name = "beta"
     mean_offset = float(np.euler_gamma)
+
+    def _prepare(self, y, constants):
+        return _moments(y)
+
+    def _loglike_native(self, d, loc, scale):
+        n = d["n"]
+        e = np.sum(np.exp((loc[..., None] - d["y"]) / scale[..., None]), axis=-1)   # Σ exp(−x)
+        return _valid(scale > 0, -n * (d["mean"] - loc) / scale - e - n * np.log(scale))
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -621,6 +906,13 @@ class Cauchy(_LocScale):
     def _native_np(self, theta, nuisance, constants, parameterisation):
         self._no_mean(parameterisation)
         return super()._native_np(theta, nuisance, constants, parameterisation)
+
+    def _prepare(self, y, constants):
+        return {"n": y.size, "y": y}
+
+    def _loglike_native(self, d, loc, scale):
+        ll = -sum_log1p_square(d["y"], loc, 1.0 / scale) - d["n"] * (np.log(np.pi) + np.log(scale))
+        return _valid(scale > 0, ll)
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -657,6 +949,13 @@ class Uniform(_ScipyFamily):
         w = nuisance["width"]
         invalid = w <= 0
         return {"loc": _nan_where(invalid, theta - w / 2), "scale": _nan_where(invalid, w)}
+
+    def _prepare(self, y, constants):
+        return {"n": y.size, "y_min": float(np.min(y)), "y_max": float(np.max(y))}
+
+    def _loglike_native(self, d, loc, scale):
+        inside = ((d["y_min"] - loc) / scale >= 0) & ((d["y_max"] - loc) / scale <= 1)
+        return _valid(scale > 0, np.where(inside, -d["n"] * np.log(scale), -np.inf))
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -708,6 +1007,17 @@ class ExponNorm(_ScipyFamily):
         return {"K": _nan_where(invalid, nu / sigma), "loc": _nan_where(invalid, mu),
                 "scale": _nan_where(invalid, sigma)}
 
+    def _prepare(self, y, constants):
+        return _moments(y)
+
+    def _loglike_native(self, d, K, loc, scale):
+        n, inv_k = d["n"], 1.0 / K
+        sum_x = n * (d["mean"] - loc) / scale
+        log_cdf = sum_log_ndtr(d["y"], loc + scale * inv_k, 1.0 / scale)          # Σ log Φ(x − 1/K)
+        ll = (n * inv_k * 0.5 * inv_k - inv_k * sum_x + log_cdf
+              - n * (np.log(K) + np.log(scale)))
+        return _valid((K > 0) & (scale > 0), ll)
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
 
@@ -744,6 +1054,21 @@ class VonMises(_ScipyFamily):
         invalid = kappa <= 0
         return {"kappa": _nan_where(invalid, kappa), "loc": _nan_where(invalid, theta)}
 
+    def _prepare(self, y, constants):
+        m = float(np.mean(y))
+        dy = y - m
+        return {"n": y.size, "mean": m, "cosm1": float(np.sum(special.cosm1(dy))),
+                "sin": float(np.sum(np.sin(dy)))}
+
+    def _loglike_native(self, d, kappa, loc):
+        # Σ cosm1(y − μ) from Σ cosm1(y − ȳ) and Σ sin(y − ȳ), without cancellation:
+        # cos(a − δ) − 1 = cm(a)(1 + cm(δ)) + cm(δ) + sin a · sin δ
+        n, delta = d["n"], loc - d["mean"]
+        cm = special.cosm1(delta)
+        s = d["cosm1"] * (1.0 + cm) + n * cm + d["sin"] * np.sin(delta)
+        ll = kappa * s - n * (np.log(2 * np.pi) + np.log(special.i0e(kappa)))     # periodic: no support
+        return _valid(kappa > 0, ll)
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
 
@@ -774,6 +1099,13 @@ class HalfNorm(_ScipyFamily):
     def _native_np(self, theta, nuisance, constants, parameterisation):
         return {"scale": _nan_where(theta <= 0, theta * np.sqrt(np.pi / 2))}
 
+    def _prepare(self, y, constants):
+        return {"n": y.size, "y2": float(np.sum(y * y))}
+
+    def _loglike_native(self, d, scale):
+        n = d["n"]
+        return _valid(scale > 0, n * (0.5 * np.log(2.0 / np.pi) - np.log(scale)) - 0.5 * d["y2"] / scale**2)
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
 
@@ -802,6 +1134,12 @@ class Expon(_ScipyFamily):
 
     def _native_np(self, theta, nuisance, constants, parameterisation):
         return {"scale": _nan_where(theta <= 0, theta)}
+
+    def _prepare(self, y, constants):
+        return {"n": y.size, "y": float(np.sum(y))}
+
+    def _loglike_native(self, d, scale):
+        return _valid(scale > 0, -d["y"] / scale - d["n"] * np.log(scale))
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -841,6 +1179,14 @@ class Gamma(_ScipyFamily):
         a = nuisance["a"]
         invalid = (a <= 0) | (theta <= 0)
         return {"a": _nan_where(invalid, a), "scale": _nan_where(invalid, theta / a)}
+
+    def _prepare(self, y, constants):
+        return _positive_stats(y)
+
+    def _loglike_native(self, d, a, scale):
+        n, log_s = d["n"], np.log(scale)
+        ll = (a - 1.0) * (d["log_y"] - n * log_s) - d["y"] / scale - n * (special.gammaln(a) + log_s)
+        return _valid((a > 0) & (scale > 0), ll)
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -886,6 +1232,14 @@ class InvGamma(_ScipyFamily):
         invalid = (a <= 1) | (theta <= 0)
         return {"a": _nan_where(invalid, a), "scale": _nan_where(invalid, theta * (a - 1.0))}
 
+    def _prepare(self, y, constants):
+        return _positive_stats(y)
+
+    def _loglike_native(self, d, a, scale):
+        n, log_s = d["n"], np.log(scale)
+        ll = -(a + 1.0) * (d["log_y"] - n * log_s) - scale * d["inv_y"] - n * (special.gammaln(a) + log_s)
+        return _valid((a > 0) & (scale > 0), ll)
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
 
@@ -929,6 +1283,15 @@ class WeibullMin(_ScipyFamily):
         invalid = (c <= 0) | (theta <= 0)
         return {"c": _nan_where(invalid, c), "scale": _nan_where(invalid, theta / special.gamma(1 + 1 / c))}
 
+    def _prepare(self, y, constants):
+        return {**_positive_stats(y), "ln": np.log(y)}
+
+    def _loglike_native(self, d, c, scale):
+        n, log_s = d["n"], np.log(scale)
+        pow_sum = np.sum(np.exp(c[..., None] * (d["ln"] - log_s[..., None])), axis=-1)   # Σ (y/λ)^c
+        ll = n * np.log(c) + (c - 1.0) * (d["log_y"] - n * log_s) - pow_sum - n * log_s
+        return _valid((c > 0) & (scale > 0), ll)
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
         import pytensor.tensor as pt
@@ -965,6 +1328,17 @@ class LogNorm(_ScipyFamily):
         invalid = (s <= 0) | (theta <= 0)
         return {"s": _nan_where(invalid, s), "scale": _nan_where(invalid, theta * np.exp(-s**2 / 2))}
 
+    def _prepare(self, y, constants):
+        ln = np.log(y)
+        mean = float(np.mean(ln))
+        return {"n": y.size, "log_y": float(np.sum(ln)), "mean": mean, "m2": float(np.sum((ln - mean) ** 2))}
+
+    def _loglike_native(self, d, s, scale):
+        n = d["n"]
+        ss = d["m2"] + n * (d["mean"] - np.log(scale)) ** 2                        # Σ log²(y/scale)
+        ll = -0.5 * ss / s**2 - n * (np.log(s) + _HALF_LOG_2PI) - d["log_y"]
+        return _valid((s > 0) & (scale > 0), ll)
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
         import pytensor.tensor as pt
@@ -998,6 +1372,15 @@ class Chi2(_ScipyFamily):
     def _native_np(self, theta, nuisance, constants, parameterisation):
         return {"df": _nan_where(theta <= 0, theta)}
 
+    def _prepare(self, y, constants):
+        return _positive_stats(y)
+
+    def _loglike_native(self, d, df):
+        n = d["n"]
+        ll = ((df / 2.0 - 1.0) * d["log_y"] - d["y"] / 2.0
+              - n * (special.gammaln(df / 2.0) + np.log(2.0) * df / 2.0))
+        return _valid(df > 0, ll)
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
 
@@ -1028,6 +1411,16 @@ class Wald(_ScipyFamily):
 
     def _native_np(self, theta, nuisance, constants, parameterisation):
         return {"scale": _nan_where(theta <= 0, theta)}
+
+    def _prepare(self, y, constants):
+        return _positive_stats(y)
+
+    def _loglike_native(self, d, scale):
+        # log f(x) = −½log 2π − 1.5 log x − (x − 1)²/(2x), x = y/s; Σ (x − 1)²/x = Σy/s − 2n + s·Σ1/y
+        n, log_s = d["n"], np.log(scale)
+        quad = d["y"] / scale - 2.0 * n + scale * d["inv_y"]
+        ll = -n * _HALF_LOG_2PI - 1.5 * (d["log_y"] - n * log_s) - 0.5 * quad - n * log_s
+        return _valid(scale > 0, ll)
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
@@ -1154,6 +1547,14 @@ class TruncNorm(_ScipyFamily):
         invalid = sigma <= 0
         return {k: _nan_where(invalid, v) for k, v in self._params(mu, sigma).items()}
 
+    def _prepare(self, y, constants):
+        return _moments(y)
+
+    def _loglike_native(self, d, a, b, loc, scale):
+        # log f(y_i) = log f(ȳ) − (x_i² − x̄²)/2 with x = (y − μ)/σ, and Σ(x_i² − x̄²) = Σ(y − ȳ)²/σ²
+        lp_mean = self.scipy_dist.logpdf(d["mean"], a, b, loc=loc, scale=scale)
+        return d["n"] * lp_mean - 0.5 * d["m2"] / scale**2
+
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
         import pytensor.tensor as pt
@@ -1231,6 +1632,16 @@ class Rice(_ScipyFamily):
                                        np.abs(theta) + 10 * sigma)
         invalid = (sigma <= 0) | (nu < 0)
         return {"b": _nan_where(invalid, nu / sigma), "scale": _nan_where(invalid, sigma)}
+
+    def _prepare(self, y, constants):
+        return {"n": y.size, "y": y}
+
+    def _loglike_native(self, d, b, scale):
+        x = d["y"] / scale[..., None]
+        bb = b[..., None]
+        # scipy's log of the pdf (not a log-density): −inf where the pdf underflows, as the reference
+        lp = np.log(x * np.exp(-0.5 * (x - bb) ** 2) * special.i0e(x * bb))
+        return _valid((b >= 0) & (scale > 0), np.sum(lp, axis=-1) - d["n"] * np.log(scale))
 
     def _pymc(self, name, theta, nuisance, constants, parameterisation, observed):
         import pymc as pm
