@@ -1,5 +1,7 @@
 """Speed of the hypothesis tests against the thesis stack, on the same data in the same run.
 
+* parameter estimation runs its default path: quadrature for every thesis family, nuisance
+  parameters included (``pe_methods_24`` counts the methods used), so no NUTS compile is timed;
 * one metric (beta, N = 1000): parameter estimation + model comparison + PPC, warm (after a first
   call), against the thesis stack: PyMC's default NUTS for PE, the categorical model-index model for
   MC, ``pm.sample_posterior_predictive`` for the PPC;
@@ -139,6 +141,8 @@ def main() -> dict:
         "speedup_24_vs_extrapolated_thesis_stack": 24 * thesis_per_dataset / fresh["total"],
         "ours_seconds_per_dataset_on_subset_in_fresh_run": ours_subset,
         "subset": [s[0] + ":" + s[1] for s in subset],
+        "pe_methods_24": {m: sum(r["pe_method"] == m for r in fresh["rows"])
+                          for m in sorted({r["pe_method"] for r in fresh["rows"]})},
         "per_dataset": fresh["rows"],
         "targets": {"one_metric_warm_seconds": 2.0, "fresh_process_24_datasets_seconds": 20.0,
                     "speedup": 6.0},

@@ -49,7 +49,8 @@ def test_check_idata_passes_good_draws():
 @pytest.mark.slow
 def test_thesis_prior_on_the_laplace_rate_is_flagged_after_one_retry():
     """The thesis's b ~ U(0, 5) (Eq. 5.3) truncates the posterior of the asymmetric-Laplace rate
-    (b ≈ 100 for data with a spread of 0.01): the run is retried once, then carries the warning."""
+    (b ≈ 100 for data with a spread of 0.01): a NUTS run is retried once, then carries the warning
+    (the quadrature path's counterpart is in test_hypothesis_quadrature_pe.py)."""
     from scipy import stats
 
     from bayesval.hypothesis import parameter_estimation
@@ -63,7 +64,8 @@ def test_thesis_prior_on_the_laplace_rate_is_flagged_after_one_retry():
                     "kappa": Prior("uniform", lower=0.0, upper=50.0)}
 
     y = np.abs(stats.laplace_asymmetric.rvs(1.2, loc=0.02, scale=0.01, size=300, random_state=3))
-    r = parameter_estimation(y, ThesisPriorLaplace(), 0.03, draws=300, tune=300, chains=2, random_seed=4)
+    r = parameter_estimation(y, ThesisPriorLaplace(), 0.03, method="nuts", draws=300, tune=300, chains=2,
+                             random_seed=4)
     assert r.method == "nuts"
     assert r.diagnostics.retried and not r.diagnostics.passed
     assert r.diagnostics.bound_fraction["b"] > BOUND_FRACTION_MAX

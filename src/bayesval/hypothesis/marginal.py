@@ -528,3 +528,193 @@ def split_evidence(family: Family, y: np.ndarray, eps: float,
     out = SplitEvidence(model, logm, h0, h1, mode, scale)
     _remember(_SPLIT_CACHE, key, out)
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# Tabulated marginal posterior of θ for families with nuisance parameters (PE without sampling)
+# --------------------------------------------------------------------------------------------
+#: at most this many nuisance parameters are integrated by quadrature (cost: order^D per θ node)
+MAX_QUADRATURE_NUISANCE = 3
+
+
+@dataclass
+class TabulatedPosterior:
+    """Marginal posterior of θ from log m(θ) at a few nodes, interpolated by a cubic spline in log
+    space, with the conditional nuisance mode z*(θ) and covariance Σ(θ) = (−∇²_z log p)⁻¹ there.
+
+    ``grid`` holds the normalised density on a fine grid (HDI and inverse-CDF draws);
+    ``grid_low`` the same from the lower Gauss–Hermite order; ``grid_coarse`` from every other
+    node. Their HDI differences are the error estimate of the HDI bounds (:meth:`hdi_error`).
+    """
+
+    nodes: np.ndarray             # (K,) θ nodes
+    log_m: np.ndarray             # (K,) log m(θ) at the higher Gauss–Hermite order
+    z_mode: np.ndarray            # (K, D) z*(θ)
+    cov: np.ndarray               # (K, D, D) conditional covariance of z at z*(θ)
+    grid: GridPosterior
+    grid_low: GridPosterior
+    grid_coarse: GridPosterior
+
+    def hdi_error(self, prob: float) -> tuple[float, float]:
+        """Error estimate of the HDI bounds: |Δ| against the lower Gauss–Hermite order plus |Δ|
+        against the spline through every other node (conservative: the spline error falls like h⁴)."""
+        ref = np.array(self.grid.hdi(prob))
+        low = np.abs(np.array(self.grid_low.hdi(prob)) - ref)
+        coarse = np.abs(np.array(self.grid_coarse.hdi(prob)) - ref)
+        err = low + coarse
+        return float(err[0]), float(err[1])
+
+    def log_density(self, theta: np.ndarray) -> np.ndarray:
+        """Log of the normalised tabulated density at ``theta`` (−∞ outside the tabulated range)."""
+        g = self.grid
+        with np.errstate(divide="ignore"):
+            out = np.log(np.interp(theta, g.theta, g.density, left=0.0, right=0.0))
+        return out
+
+    def conditional(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """z*(θ) and a Cholesky factor of Σ(θ), linearly interpolated between the nodes."""
+        theta = np.asarray(theta, dtype=float)
+        D = self.z_mode.shape[1]
+        z = np.stack([np.interp(theta, self.nodes, self.z_mode[:, d]) for d in range(D)], axis=-1)
+        cov = np.empty((theta.size, D, D))
+        for i in range(D):
+            for j in range(D):
+                cov[:, i, j] = np.interp(theta, self.nodes, self.cov[:, i, j])
+        return z, np.linalg.cholesky(cov + 1e-12 * np.eye(D))
+
+
+def _grid_from_spline(x: np.ndarray, logv: np.ndarray, n_grid: int) -> GridPosterior:
+    from scipy.interpolate import CubicSpline
+
+    spline = CubicSpline(x, logv - np.max(logv))
+    theta = np.linspace(x[0], x[-1], n_grid)
+    dens = np.exp(np.minimum(spline(theta), 50.0))
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(theta))])
+    return GridPosterior(theta, dens / cdf[-1], cdf / cdf[-1])
+
+
+def _finite_range(logm: MarginalTheta, lo: float, hi: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Laplace log m(θ) on ``n`` nodes over [lo, hi] shrunk to where it is finite (the edges of the
+    support found by bisection); returns the nodes and the values."""
+    x = np.linspace(lo, hi, n)
+    v = logm.laplace(x)
+    ok = np.isfinite(v)
+    if ok.all() or not ok.any():
+        return x, v
+    i0, i1 = int(np.flatnonzero(ok)[0]), int(np.flatnonzero(ok)[-1])
+    a, b = x[i0], x[i1]
+    if i0 > 0:                          # edge between x[i0-1] (−∞) and x[i0] (finite)
+        bad, good = x[i0 - 1], x[i0]
+        for _ in range(30):
+            mid = 0.5 * (bad + good)
+            bad, good = (bad, mid) if np.isfinite(logm.laplace(np.array([mid]))[0]) else (mid, good)
+        a = good
+    if i1 < n - 1:
+        good, bad = x[i1], x[i1 + 1]
+        for _ in range(30):
+            mid = 0.5 * (bad + good)
+            good, bad = (mid, bad) if np.isfinite(logm.laplace(np.array([mid]))[0]) else (good, mid)
+        b = good
+    x = np.linspace(a, b, n)
+    return x, logm.laplace(x)
+
+
+def tabulate_posterior(split: SplitEvidence, n_nodes: int = 65, n_grid: int = 2001,
+                       tail: float = 1e-10) -> TabulatedPosterior:
+    """Tabulate the marginal posterior of θ on ``n_nodes`` equispaced nodes over its bulk, cached
+    per :class:`SplitEvidence`. The bulk (all but ``tail`` of the mass on each side, within the
+    support) is located on the evidence panels with the Laplace approximation of log m(θ); the
+    nodes then carry the adaptive Gauss–Hermite values used for the model comparison.
+
+    An odd ``n_nodes`` keeps both ends in the every-other-node spline of the error estimate.
+    """
+    hit = _TABLE_CACHE.get(id(split))
+    if hit is not None and hit[0] is split:
+        return hit[1]
+    logm = split.logm
+    panels = np.concatenate([split.h0.panels, split.h1.panels])
+    plogs = np.concatenate([split.h0.panel_log_values, split.h1.panel_log_values])
+    order = np.argsort(panels[:, 0])
+    panels, plogs = panels[order], plogs[order]
+    c = np.cumsum(np.exp(plogs - special.logsumexp(plogs)))
+    i0 = int(np.searchsorted(c, tail))
+    i1 = int(min(np.searchsorted(c, 1 - tail), len(c) - 1))
+    x, v = _finite_range(logm, float(panels[i0, 0]), float(panels[i1, 1]), 33)
+    for _ in range(2):                   # bulk of the Laplace approximation, with a margin
+        rough = _grid_from_spline(x[np.isfinite(v)], v[np.isfinite(v)], n_grid)
+        j0 = max(int(np.searchsorted(rough.cdf, 0.01 * tail)) - 1, 0)
+        j1 = min(int(np.searchsorted(rough.cdf, 1 - 0.01 * tail)) + 1, n_grid - 1)
+        x = np.linspace(rough.theta[j0], rough.theta[j1], 33)
+        v = logm.laplace(x)
+    n_nodes = n_nodes + (1 - n_nodes % 2)
+    x = np.linspace(x[0], x[-1], n_nodes)
+    v, v_low = logm(x)
+    if not np.all(np.isfinite(v)):
+        raise ValueError("log m(θ) is not finite over the posterior bulk")
+    D = logm.D
+    if D:
+        z, H = logm.conditional_mode(x)
+        L, _ = _sqrt_cov(H)
+        cov = np.einsum("kij,klj->kil", L, L)
+    else:
+        z, cov = np.zeros((x.size, 0)), np.zeros((x.size, 0, 0))
+    table = TabulatedPosterior(x, v, z, cov, _grid_from_spline(x, v, n_grid),
+                               _grid_from_spline(x, v_low, n_grid),
+                               _grid_from_spline(x[::2], v[::2], n_grid))
+    _remember(_TABLE_CACHE, id(split), (split, table))
+    return table
+
+
+_TABLE_CACHE: dict[int, tuple[SplitEvidence, TabulatedPosterior]] = {}
+
+
+# --------------------------------------------------------------------------------------------
+# Joint posterior draws (θ, η): inverse CDF for θ, Gaussian η | θ, sampling-importance-resampling
+# --------------------------------------------------------------------------------------------
+@dataclass
+class JointDraws:
+    """Draws from p(θ, η | y) and the importance-sampling record they were resampled from."""
+
+    theta: np.ndarray                     # (n,)
+    nuisance: dict[str, np.ndarray]       # name -> (n,), native units
+    ess: float                            # Kish effective sample size of the SIR weights
+    n_proposals: int
+    max_weight: float                     # largest normalised weight
+
+    @property
+    def ess_fraction(self) -> float:
+        return self.ess / self.n_proposals
+
+
+def joint_draws(split: SplitEvidence, table: TabulatedPosterior, n: int, rng: np.random.Generator,
+                n_proposals: int | None = None, proposal_scale: float = 1.0) -> JointDraws:
+    """``n`` draws of (θ, η) from the joint posterior by sampling-importance-resampling (Rubin 1988).
+
+    Proposal: θ ~ the tabulated marginal posterior (inverse CDF); z | θ ~ N(z*(θ),
+    proposal_scale²·Σ(θ)) in the unbounded parameterisation z of η. Weights
+    w ∝ p(y | θ, η(z)) p(η(z)) |dη/dz| / (q(θ) q(z | θ)) are exact-joint / proposal; ``n`` draws are
+    resampled systematically. ``ess`` = (Σw)²/Σw² (Kish) measures how well the proposal fits.
+    """
+    logm, model = split.logm, split.model
+    m = int(n_proposals or 2 * n)
+    theta = table.grid.draws(m, rng)
+    D = logm.D
+    if D == 0:
+        return JointDraws(theta[:n], {}, float(m), m, 1.0 / m)
+    z0, chol = table.conditional(theta)
+    chol = chol * proposal_scale
+    xi = rng.standard_normal((m, D))
+    z = z0 + np.einsum("kij,kj->ki", chol, xi)
+    logdet = np.sum(np.log(np.abs(np.diagonal(chol, axis1=1, axis2=2))), axis=1)
+    log_q = -0.5 * np.sum(xi**2, axis=1) - logdet - 0.5 * D * np.log(2 * np.pi) + table.log_density(theta)
+    log_f = logm._f(theta, z)
+    logw = np.where(np.isfinite(log_f), log_f - log_q, -np.inf)
+    w = np.exp(logw - np.max(logw))
+    w /= w.sum()
+    ess = float(1.0 / np.sum(w**2))
+    # systematic resampling: one uniform, n evenly spaced points through the weight CDF
+    pos = (rng.random() + np.arange(n)) / n
+    idx = np.minimum(np.searchsorted(np.cumsum(w), pos), m - 1)
+    rng.shuffle(idx)
+    nuisance = model.nuisance_from_z(z[idx])
+    return JointDraws(theta[idx], nuisance, ess, m, float(w.max()))

@@ -87,6 +87,20 @@ def _compiled_for(family, y, constants, priors, parameterisation, lower, upper) 
     return entry
 
 
+def likelihood_bounded_at(family: Family, y, constants: dict[str, float], priors: dict[str, Prior],
+                          parameterisation: Parameterisation, posterior, name: str, bound: float) -> bool:
+    """True if the likelihood is zero just beyond ``bound`` of nuisance ``name`` (at the posterior
+    medians of ``posterior``): mass piled there is the likelihood's support, not the prior's doing."""
+    med = {n: float(np.median(posterior[n].values)) for n in priors}
+    theta = float(np.median(posterior[THETA].values))
+    step = 1e-6 * max(abs(bound), 1e-12)
+    inside = dict(med, **{name: bound - step if med[name] < bound else bound + step})
+    beyond = dict(med, **{name: bound + step if med[name] < bound else bound - step})
+    ll_in = family.loglike(y, theta, inside, constants, parameterisation)
+    ll_out = family.loglike(y, theta, beyond, constants, parameterisation)
+    return bool(np.isfinite(ll_in) and not np.isfinite(ll_out))
+
+
 def sample_nuts(family: Family, y, constants: dict[str, float], priors: dict[str, Prior], *,
                 parameterisation: Parameterisation = "location", lower: float = 0.0, upper: float = 1.0,
                 draws: int = 1000, tune: int = 1000, chains: int = 4, random_seed: int | None = None,
@@ -120,16 +134,8 @@ def sample_nuts(family: Family, y, constants: dict[str, float], priors: dict[str
         return idata, "nuts (pymc)"
 
     def support_bound(name: str, bound: float) -> bool:
-        """True if the likelihood is zero just beyond ``bound`` of ``name`` (at posterior medians)."""
-        post = idata.posterior
-        med = {n: float(np.median(post[n].values)) for n in priors}
-        theta = float(np.median(post[THETA].values))
-        step = 1e-6 * max(abs(bound), 1e-12)
-        inside = dict(med, **{name: bound - step if med[name] < bound else bound + step})
-        beyond = dict(med, **{name: bound + step if med[name] < bound else bound - step})
-        ll_in = family.loglike(y, theta, inside, constants, parameterisation)
-        ll_out = family.loglike(y, theta, beyond, constants, parameterisation)
-        return bool(np.isfinite(ll_in) and not np.isfinite(ll_out))
+        return likelihood_bounded_at(family, y, constants, priors, parameterisation, idata.posterior,
+                                     name, bound)
 
     seed0 = None if random_seed is None else int(random_seed)
     idata, label = run(tune, 0.8, seed0)
