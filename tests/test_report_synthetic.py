@@ -1,0 +1,325 @@
+"""Report stage on a synthetic study result: tables, results.json schema, report.html in Chromium.
+
+The study result is assembled from a synthetic campaign Dataset and hand-written per-metric sections
+of the documented shape, so these tests pin the report's behaviour independently of the sampler.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from scipy import stats
+
+from bayesval.errors import ParameterError
+from bayesval.report import figures, tables
+from bayesval.report.html import write_report
+from bayesval.report.results_json import build_results, load_results, validate_results, write_results
+from bayesval.study import MetricAnalysis, StudyResult, StudyView, decide, jsonable
+
+CHROMIUM = Path("/usr/bin/chromium")
+METRICS = {"peak_yaw_rate_tractor": 0.06, "rearward_amplification": 0.03}
+
+
+def _campaign(n: int = 80, seed: int = 1) -> xr.Dataset:
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(0, 1, n)
+    d = np.empty((n, 2, 2))
+    d[:, 0, 0] = 0.01 + 0.02 * p + 0.002 * rng.standard_normal(n)  # TC1: well inside ε
+    d[:, 0, 1] = 0.005 + 0.001 * rng.standard_normal(n)
+    d[:, 1, 0] = 0.30 + 0.05 * p  # TC2: far outside ε
+    d[:, 1, 1] = 0.02 + 0.01 * rng.standard_normal(n)
+    d = np.abs(d)
+    d[3, 1, 0] = np.nan  # one diverged run
+    flags = np.where(np.isfinite(d), 0, 2).astype(np.int8)
+    return xr.Dataset(
+        {
+            "d": (("sample", "test_case", "metric"), d),
+            "flags": (("sample", "test_case", "metric"), flags),
+            "payload_fraction": ("sample", p),
+        },
+        coords={"sample": np.arange(n), "test_case": ["TC1", "TC2"], "metric": list(METRICS)},
+    )
+
+
+def _view() -> StudyView:
+    from bayesval.vehicles.params import AbstractParams
+
+    return StudyView(
+        name="synthetic",
+        seed=7,
+        samples=80,
+        test_cases={"TC1": {"Ccy11": 5.32}, "TC2": {"Ccy11": 10.64}},
+        test_case_descriptions={"TC1": "calibrated", "TC2": "double"},
+        metrics=dict(METRICS),
+        metric_labels={"peak_yaw_rate_tractor": "peak tractor yaw rate"},
+        uncertain={"payload_fraction": {"distribution": "uniform", "args": [], "loc": 0.0, "scale": 1.0}},
+        abstract_params=AbstractParams().as_dict(),
+        manoeuvre={"name": "ninety-degree-turn"},
+        config={"name": "synthetic", "seed": 7},
+        source="synthetic.toml",
+    )
+
+
+class _Norm:
+    """Minimal stand-in family for the pdf overlay (scipy's norm with fitted loc/scale)."""
+
+    location = "mu"
+
+    def frozen(self, params):
+        return stats.norm(**params)
+
+
+def _analysis(
+    tc: str, key: str, d: np.ndarray, usable: np.ndarray, p: np.ndarray, eps: float, biased: bool
+) -> MetricAnalysis:
+    from bayesval.study import data_summary
+
+    y = d[usable]
+    rng = np.random.default_rng(0)
+    # the posterior of a normal mean with known sd: a closed form, so the numbers here are honest
+    se = y.std(ddof=1) / np.sqrt(y.size)
+    theta = y.mean() + se * rng.standard_normal(2000)
+    hdi = [float(y.mean() - 1.96 * se), float(y.mean() + 1.96 * se)]
+    p_h0 = float(stats.norm.cdf((eps - y.mean()) / se))
+    log10_bf01 = float(
+        np.log10(max(p_h0, 1e-300)) - np.log10(max(1 - p_h0, 1e-300)) + np.log10((1 - eps) / eps)
+    )
+    pe = {
+        "hdi": hdi,
+        "hdi_prob": 0.95,
+        "p_h0": p_h0,
+        "decision": "valid" if hdi[1] <= eps else ("invalid" if hdi[0] > eps else "inconclusive"),
+        "diagnostics": {"rhat": 1.0},
+    }
+    mc = {
+        "log10_bf01": log10_bf01,
+        "log10_bf01_error": 0.01,
+        "bf01": None if abs(log10_bf01) > 300 else 10**log10_bf01,
+        "confidence": p_h0,
+        "category": "extreme",
+        "method": "quadrature",
+        "decision": "valid" if log10_bf01 > 0 else "invalid",
+    }
+    ppc = {"p_values": {"mean": 0.5, "sd": 0.02 if biased else 0.4}, "biased": biased}
+    ranking = [
+        {
+            "family": "norm",
+            "sse": 1.0,
+            "aic": -100.0,
+            "bic": -95.0,
+            "ks": 0.03,
+            "params": {"loc": float(y.mean()), "scale": float(y.std())},
+            "skipped": None,
+        },
+        {
+            "family": "pareto",
+            "sse": None,
+            "aic": None,
+            "bic": None,
+            "ks": None,
+            "params": {},
+            "skipped": "support excludes the data",
+        },
+    ]
+    lik = {
+        "family": "norm",
+        "params": ranking[0]["params"],
+        "location": "mu",
+        "ranked_by": "sse",
+        "ranking": ranking,
+        "warnings": ["near tie with skewnorm (ΔAIC 1.2)"],
+    }
+    eps_grid = [eps * f for f in (0.5, 1.0, 2.0)]
+    scan = {
+        "eps": eps_grid,
+        "log10_bf01": [log10_bf01 - 1, log10_bf01, log10_bf01 + 1],
+        "mc_decision": ["invalid", mc["decision"], "valid"],
+        "pe_decision": ["invalid", pe["decision"], "valid"],
+    }
+    included = not biased
+    ma = MetricAnalysis(
+        tc,
+        key,
+        eps,
+        data_summary(d, usable),
+        lik,
+        pe,
+        mc,
+        ppc,
+        included,
+        None if included else "excluded from the decision: biased statistical model (§5.3.2.2)",
+        ["1 samples with non-finite d (diverged runs) are not used"] if (~usable).any() else [],
+        eps_scan=scan,
+        d=y,
+        covariates={"payload_fraction": p[usable]},
+        objects={"family": _Norm()},
+    )
+    ma.objects["pe"] = type("PE", (), {"theta_draws": theta})()
+    ma.objects["ppc"] = type("PPC", (), {"y_rep": rng.normal(y.mean(), y.std(), size=(20, y.size))})()
+    return ma
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory) -> StudyResult:
+    from bayesval.study import campaign_d
+
+    out = tmp_path_factory.mktemp("synthetic")
+    ds = _campaign()
+    view = _view()
+    analyses = {}
+    for tc in ("TC1", "TC2"):
+        analyses[tc] = {}
+        for key, eps in METRICS.items():
+            d, usable, _ = campaign_d(ds, tc, key)
+            p = ds["payload_fraction"].values
+            analyses[tc][key] = _analysis(
+                tc, key, d, usable, p, eps, biased=(tc == "TC2" and key == "rearward_amplification")
+            )
+    res = StudyResult(
+        study=view,
+        out_dir=out,
+        campaign=ds,
+        analyses=analyses,
+        decisions=decide(analyses),
+        timings={"campaign": 1.0, "analysis": 2.0},
+        options={"rank_by": "sse", "hdi_prob": 0.95, "prior_h0": 0.5, "exclude_biased": True},
+        metadata={
+            "versions": {"bayesval": "0", "python": "3"},
+            "seed": 7,
+            "config_hash": view.config_hash,
+            "samples": 80,
+        },
+    )
+    res.results_path = out / "results.json"
+    write_results(res, res.results_path)
+    res.report_path = write_report(res, out / "report.html")
+    return res
+
+
+def test_decisions_follow_the_included_metrics(synthetic):
+    assert synthetic.decisions["TC1"] == {"parameter_estimation": "accepted", "model_comparison": "accepted"}
+    assert synthetic.decisions["TC2"] == {"parameter_estimation": "rejected", "model_comparison": "rejected"}
+
+
+def test_results_json_validates_and_names_exclusions(synthetic):
+    doc = load_results(synthetic.results_path)
+    tc2 = doc["test_cases"]["TC2"]
+    assert tc2["included_metrics"] == ["peak_yaw_rate_tractor"]
+    assert "biased" in tc2["excluded_metrics"]["rearward_amplification"]
+    m = tc2["metrics"]["peak_yaw_rate_tractor"]
+    assert m["data"]["n"] == 79 and m["data"]["n_excluded"] == 1
+    assert doc["study"]["metrics"]["rearward_amplification"]["eps"] == 0.03
+
+
+def test_schema_rejects_a_bad_decision_naming_the_path(synthetic):
+    doc = build_results(synthetic)
+    doc["test_cases"]["TC1"]["decision"]["model_comparison"] = "maybe"
+    with pytest.raises(ParameterError, match="test_cases/TC1/decision/model_comparison"):
+        validate_results(doc)
+    doc = build_results(synthetic)
+    del doc["test_cases"]["TC1"]["metrics"]["rearward_amplification"]["ppc"]
+    with pytest.raises(ParameterError, match="ppc"):
+        validate_results(doc)
+
+
+def test_jsonable_turns_non_finite_into_null():
+    assert jsonable({"a": np.float64(np.inf), "b": np.array([1.0, np.nan]), "c": np.int64(3)}) == {
+        "a": None,
+        "b": [1.0, None],
+        "c": 3,
+    }
+
+
+def test_tables_show_final_decision_and_warnings(synthetic):
+    doc = json.loads(synthetic.results_path.read_text())
+    pe = tables.pe_decision_table(doc, "TC2")
+    assert pe.rows[-1][0] == "Final decision" and pe.rows[-1][4] == "Rejected"
+    ra = [i for i, r in enumerate(pe.rows) if r[0] == "rearward_amplification"][0]
+    assert any("biased" in n for n in pe.notes[ra])
+    html = tables.to_html(tables.mc_decision_table(doc, "TC1"))
+    assert 'class="ok"' in html and "log10 B01" in html
+
+
+def test_posterior_h0_is_stable_at_extreme_evidence():
+    assert figures.posterior_h0(2000.0, 0.5) == 1.0
+    assert figures.posterior_h0(-2000.0, 0.5) == 0.0
+    assert figures.posterior_h0(0.0, 0.5) == pytest.approx(0.5)
+    assert figures.posterior_h0(1.0, 0.5) == pytest.approx(10 / 11)
+
+
+def test_report_is_self_contained(synthetic):
+    text = synthetic.report_path.read_text()
+    assert not re.search(r'(src|href)="(https?:)?//', text)
+    imgs = re.findall(r'<img [^>]*src="([^"]+)"', text)
+    assert len(imgs) >= 7 and all(s.startswith("data:image/png;base64,") for s in imgs)
+    for needle in (
+        "Table 5.1",
+        "Table 5.4",
+        "Fig. 5.6",
+        "Fig. 5.7",
+        "Fig. 5.8",
+        "Fig. 5.9",
+        "near tie",
+        "biased statistical model",
+    ):
+        assert needle in text
+
+
+PROBE = """<script>
+window.__errors = [];
+window.addEventListener('error', function (e) {
+  window.__errors.push('error: ' + (e.message || e.target.src)); }, true);
+var _ce = console.error;
+console.error = function () {
+  window.__errors.push('console: ' + Array.from(arguments).join(' ')); _ce.apply(console, arguments); };
+window.addEventListener('load', function () {
+  var out = document.createElement('pre'); out.id = '__probe';
+  var w = Array.from(document.images).map(function (i) { return i.naturalWidth; });
+  out.textContent = JSON.stringify({widths: w, errors: window.__errors});
+  document.body.appendChild(out);
+});
+</script>"""
+
+
+def open_in_chromium(report: Path, tmp_path: Path) -> dict:
+    """Open a copy of ``report`` (with a probe script) in headless Chromium; return the probe's record."""
+    probe = tmp_path / "probe.html"
+    probe.write_text(report.read_text().replace("<head>", "<head>" + PROBE, 1))
+    cmd = [
+        str(CHROMIUM),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--virtual-time-budget=5000",
+        "--dump-dom",
+        probe.as_uri(),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    m = re.search(r'<pre id="__probe">(.*?)</pre>', proc.stdout, re.S)
+    assert m, f"probe not found in the dumped DOM; chromium stderr: {proc.stderr[-2000:]}"
+    import html as htmllib
+
+    return json.loads(htmllib.unescape(m.group(1)))
+
+
+@pytest.mark.skipif(
+    not CHROMIUM.exists() and shutil.which("chromium") is None,
+    reason="Debian's chromium is not installed (.ci/run installs it)",
+)
+def test_report_renders_in_headless_chromium(synthetic, tmp_path):
+    rec = open_in_chromium(synthetic.report_path, tmp_path)
+    assert rec["errors"] == []
+    assert len(rec["widths"]) >= 7 and all(w > 0 for w in rec["widths"])

@@ -1,0 +1,116 @@
+"""The study pipeline's own rules: decisions (§2.1.4, §5.4.2.3), data selection, config view."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from bayesval.errors import ParameterError
+from bayesval.study import (
+    AnalysisOptions,
+    MetricAnalysis,
+    analyse_campaign,
+    campaign_d,
+    data_summary,
+    decide,
+    final_decision,
+    pe_decision_at,
+    study_view,
+)
+
+
+@pytest.mark.parametrize(
+    ("decisions", "expected"),
+    [
+        (["valid", "valid"], "accepted"),
+        (["valid", "invalid", "valid"], "rejected"),
+        (["invalid", "inconclusive"], "rejected"),
+        (["valid", "inconclusive"], "inconclusive"),
+        ([], "inconclusive"),
+        (["VALID"], "accepted"),
+    ],
+)
+def test_final_decision(decisions, expected):
+    assert final_decision(decisions) == expected
+
+
+def test_final_decision_rejects_unknown_words():
+    with pytest.raises(ParameterError, match="decision"):
+        final_decision(["valid", "maybe"])
+
+
+@pytest.mark.parametrize(
+    ("hdi", "eps", "expected"),
+    [
+        ((0.01, 0.05), 0.06, "valid"),
+        ((0.07, 0.09), 0.06, "invalid"),
+        ((0.05, 0.07), 0.06, "inconclusive"),
+        ((0.01, 0.06), 0.06, "valid"),
+    ],
+)
+def test_hdi_rope_rule(hdi, eps, expected):
+    assert pe_decision_at(hdi, eps) == expected
+
+
+def _ds() -> xr.Dataset:
+    d = np.array([[[0.01]], [[np.nan]], [[1.5]], [[0.02]]])
+    flags = np.array([[[0]], [[2]], [[4]], [[0]]], dtype=np.int8)
+    return xr.Dataset(
+        {
+            "d": (("sample", "test_case", "metric"), d),
+            "flags": (("sample", "test_case", "metric"), flags),
+            "payload_fraction": ("sample", [0.1, 0.2, 0.3, 0.4]),
+        },
+        coords={"sample": np.arange(4), "test_case": ["TC1"], "metric": ["m"]},
+    )
+
+
+def test_campaign_d_excludes_non_finite_and_keeps_d_above_one():
+    d, usable, notes = campaign_d(_ds(), "TC1", "m")
+    assert usable.tolist() == [True, False, True, True]
+    assert any("non-finite" in n for n in notes) and any("d > 1" in n for n in notes)
+    s = data_summary(d, usable)
+    assert s["n"] == 3 and s["n_excluded"] == 1 and s["n_above_one"] == 1
+    assert s["max"] == 1.5 and s["mean"] == pytest.approx((0.01 + 1.5 + 0.02) / 3)
+
+
+def test_metric_with_too_few_samples_is_excluded_and_leaves_the_case_inconclusive(tmp_path):
+    from bayesval.campaign import load_study
+
+    view = study_view(load_study())
+    view = type(view)(**{**view.__dict__, "metrics": {"m": 0.06}, "test_cases": {"TC1": {}}})
+    analyses, decisions = analyse_campaign(_ds(), view, tmp_path, options=AnalysisOptions(min_samples=10))
+    ma = analyses["TC1"]["m"]
+    assert not ma.included_in_decision and "only 3 usable samples" in ma.exclusion_reason
+    assert decisions["TC1"] == {"parameter_estimation": "inconclusive", "model_comparison": "inconclusive"}
+
+
+def test_campaign_metric_without_eps_is_an_error(tmp_path):
+    from bayesval.campaign import load_study
+
+    view = study_view(load_study())
+    view = type(view)(**{**view.__dict__, "test_cases": {"TC1": {}}})
+    with pytest.raises(ParameterError, match="eps"):
+        analyse_campaign(_ds(), view, tmp_path)
+
+
+def test_decide_ignores_excluded_metrics():
+    def ma(pe, mc, included):
+        return MetricAnalysis(
+            "TC1", "m", 0.06, {}, {}, {"decision": pe}, {"decision": mc}, {}, included, None
+        )
+
+    analyses = {"TC1": {"a": ma("valid", "valid", True), "b": ma("invalid", "invalid", False)}}
+    assert decide(analyses)["TC1"] == {"parameter_estimation": "accepted", "model_comparison": "accepted"}
+
+
+def test_study_view_of_the_thesis_study():
+    from bayesval.campaign import load_study
+
+    v = study_view(load_study())
+    assert list(v.test_cases) == ["TC1", "TC2", "TC3"]
+    assert v.test_cases["TC2"] == {"Ccy11": 10.64} and v.test_cases["TC3"] == {"Ccy11": 2.66}
+    assert list(v.metrics.values()) == [0.06, 0.06, 0.03, 0.06, 0.03, 0.03, 0.08, 0.06]  # Table 5.4
+    assert v.abstract_params["Izz2"] == 82661.0 and v.samples == 1000
+    assert len(v.config_hash) == 64 and v.config_hash == study_view(load_study()).config_hash
