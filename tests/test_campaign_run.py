@@ -190,6 +190,25 @@ def test_fewer_samples_are_a_prefix(study, baseline, tmp_path):
     _same(ds, baseline.isel(sample=slice(0, 25)))
 
 
+def test_resume_refuses_chunks_computed_by_another_version_of_the_models(study, tmp_path, monkeypatch):
+    from bayesval.campaign import config
+
+    run_campaign(study, tmp_path, samples=8, workers=0, progress=False)
+    monkeypatch.setattr(config, "code_fingerprint", lambda: "edited vehicle model")
+    with pytest.raises(ParameterError, match="another version of the models"):
+        run_campaign(study, tmp_path, samples=8, workers=0, progress=False, resume=True)
+
+
+def test_code_fingerprint_covers_the_vehicle_models():
+    from pathlib import Path
+
+    from bayesval.campaign import config
+
+    root = Path(config.__file__).resolve().parents[1]
+    assert "vehicles" in config._NUMBER_SOURCES and (root / "vehicles" / "reference.py").is_file()
+    assert len(config.code_fingerprint()) == 64
+
+
 def test_existing_folder_needs_resume_and_the_same_study(study, tmp_path):
     run_campaign(study, tmp_path, samples=8, workers=0, progress=False)
     with pytest.raises(ParameterError, match="--resume"):

@@ -12,6 +12,7 @@ dotted key, the file and the line, e.g. ``uncertain.payload_fraction.distributio
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.resources
 import math
@@ -294,12 +295,32 @@ class Study:
         return Study(spec, self.source, self.base_dir, self._lines)
 
     def fingerprint(self) -> str:
-        """SHA-256 of everything that determines the numbers (all but ``samples``/``chunk_size``)."""
+        """SHA-256 of everything that determines the numbers: the study (all but ``samples``/
+        ``chunk_size``) and the source code of the models, metrics and campaign (so ``--resume``
+        never mixes chunks computed by another version of the physics)."""
         payload = self.spec.model_dump_json(exclude={"samples", "chunk_size", "description"})
-        return hashlib.sha256(payload.encode()).hexdigest()
+        return hashlib.sha256((payload + code_fingerprint()).encode()).hexdigest()
 
     def __repr__(self) -> str:
         return f"Study({self.name!r}, samples={self.n_samples}, test_cases={list(self.test_case_names)})"
+
+
+#: packages and modules whose source determines a campaign's numbers
+_NUMBER_SOURCES = ("vehicles", "campaign", "manoeuvres.py", "metrics.py")
+
+
+@functools.cache
+def code_fingerprint() -> str:
+    """SHA-256 of the source files of :data:`_NUMBER_SOURCES` (vehicle models, manoeuvres, metrics,
+    campaign), in a fixed order."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for name in _NUMBER_SOURCES:
+        path = root / name
+        for f in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
+            digest.update(f.relative_to(root).as_posix().encode())
+            digest.update(f.read_bytes())
+    return digest.hexdigest()
 
 
 # ------------------------------------------------------------------------------------------ loading

@@ -195,7 +195,8 @@ class CampaignStore:
                 "--resume",
                 str(self.out_dir),
                 f"the folder holds another study ({m.get('study_name')!r} with different "
-                "settings); resume needs the same study file",
+                "settings, or computed by another version of the models); resume needs the same "
+                "study file and code",
             )
         if m["n_samples"] != study.n_samples:
             raise ParameterError(
