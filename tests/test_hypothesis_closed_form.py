@@ -266,3 +266,17 @@ def test_model_index_agrees_with_default_at_moderate_evidence():
                               random_seed=11)
         assert mi.bf01_bound is None
         assert abs(mi.log10_bf01 - exact.log10_bf01) < max(0.25, 4 * mi.log10_bf01_error)
+
+
+def test_a_hypothesis_excluded_by_the_support_gives_an_exact_bayes_factor():
+    """Uniform data on [0.10, 0.14]: a uniform likelihood centred at θ ≤ ε = 0.06 cannot cover them,
+    so p(y | H0) = 0 exactly and B01 = 0 (κ = 0, invalid); mirrored for data below ε."""
+    from bayesval.hypothesis import model_comparison
+
+    high = np.random.default_rng(1).uniform(0.10, 0.14, 400)
+    r = model_comparison(high, "uniform", 0.06)
+    assert r.log10_bf01 == -np.inf and r.bf01 == 0.0 and r.confidence == 0.0
+    assert r.decision == "invalid" and any("B01 = 0 exactly" in w for w in r.warnings)
+    low = np.random.default_rng(2).uniform(0.01, 0.03, 400)
+    r = model_comparison(low, "uniform", 0.06)
+    assert r.log10_bf01 == np.inf and r.confidence == 1.0 and r.decision == "valid"

@@ -58,4 +58,9 @@ def test_decision_valid_iff_kappa_reaches_threshold():
     with pytest.raises(ParameterError, match="threshold"):
         decide(0.5, threshold=1.5)
     with pytest.raises(ParameterError, match="log10_bf01"):
-        category(float("inf"))
+        category(float("nan"))
+    # a hypothesis the data make impossible (bounded support) gives an exact, infinite B01
+    assert category(float("inf")) == "extreme evidence for H0"
+    assert category(float("-inf")) == "extreme evidence for H1"
+    assert confidence(float("-inf")) == 0.0 and confidence(float("inf")) == 1.0
+    assert bf01_float(float("-inf")) == 0.0 and bf01_float(float("inf")) is None

@@ -47,8 +47,8 @@ def category(log10_bf01: float) -> str:
 
     The mirror for H1 uses 1/B01 on the same bounds (1/3–1 anecdotal for H1, 1/10–1/3 moderate, ...).
     """
-    if not math.isfinite(log10_bf01):
-        raise ParameterError("log10_bf01", log10_bf01, "must be finite")
+    if math.isnan(log10_bf01):  # ±inf is exact (one hypothesis impossible): extreme evidence
+        raise ParameterError("log10_bf01", log10_bf01, "must be a number")
     favours = "H0" if log10_bf01 >= 0 else "H1"
     mag = abs(log10_bf01)
     if mag == 0.0:
@@ -68,5 +68,7 @@ def decide(kappa: float, threshold: float = DEFAULT_THRESHOLD) -> str:
 
 
 def bf01_float(log10_bf01: float) -> float | None:
-    """B01 itself where it fits a float (|log10 B01| ≤ 300), else None."""
+    """B01 itself where it fits a float (|log10 B01| ≤ 300, or exactly 0), else None."""
+    if log10_bf01 == -math.inf:
+        return 0.0
     return float(10.0 ** log10_bf01) if abs(log10_bf01) <= 300 else None

@@ -81,9 +81,15 @@ def model_comparison(y, family: Family | str, eps: float, prior_h0: float = 0.5,
             d.messages.append(f"quadrature error estimate of log10 B01 is {err:.3g} "
                               f"(> {MAX_QUADRATURE_ERROR})")
             warnings.extend(d.messages)
-        if not (math.isfinite(ln_h0) and math.isfinite(ln_h1)):
+        if not (math.isfinite(ln_h0) or math.isfinite(ln_h1)):
             raise ParameterError("y", f"{y.size} values", f"the likelihood of {fam.name} is zero on all of "
-                                 f"[0, {eps:g}] or [{eps:g}, 1]; B01 is undefined", source)
+                                 f"[0, 1]; B01 is undefined", source)
+        if not (math.isfinite(ln_h0) and math.isfinite(ln_h1)):
+            # one hypothesis is impossible under the data (a bounded support excludes all of it):
+            # B01 is exactly 0 or infinite, not an overflow
+            empty, value = (f"[0, {eps:g}]", "0") if not math.isfinite(ln_h0) else (f"[{eps:g}, 1]", "∞")
+            log10_bf01, err = (-math.inf if value == "0" else math.inf), 0.0
+            warnings.append(f"the likelihood of {fam.name} is zero on all of {empty}: B01 = {value} exactly")
         return _finish(fam, eps, "default", log10_bf01, err, None, prior_h0, threshold, d, warnings,
                        log_marginal_h0=float(ln_h0), log_marginal_h1=float(ln_h1))
     if method == "model-index":
