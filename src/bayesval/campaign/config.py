@@ -306,13 +306,14 @@ class Study:
 
 
 #: packages and modules whose source determines a campaign's numbers
-_NUMBER_SOURCES = ("vehicles", "campaign", "manoeuvres.py", "metrics.py")
+_NUMBER_SOURCES = ("vehicles", "manoeuvres.py", "metrics.py", "campaign/runner.py", "campaign/sampling.py",
+                   "campaign/differences.py")
 
 
 @functools.cache
 def code_fingerprint() -> str:
-    """SHA-256 of the source files of :data:`_NUMBER_SOURCES` (vehicle models, manoeuvres, metrics,
-    campaign), in a fixed order."""
+    """SHA-256 of the source files of :data:`_NUMBER_SOURCES` (vehicle models, manoeuvres, metrics and
+    the parts of the campaign that compute numbers), in a fixed order."""
     root = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
     for name in _NUMBER_SOURCES:
