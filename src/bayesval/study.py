@@ -496,6 +496,8 @@ def analyse_metric(
         )
         out["parameter_estimation"] = jsonable(pe.to_dict())
         out["idata"] = _idata_of(pe)
+    else:
+        errors.append("ppc failed: no posterior to predict from (parameter estimation failed)")
     if mc is not None:
         out["model_comparison"] = jsonable(mc.to_dict())
     if ppc is not None:

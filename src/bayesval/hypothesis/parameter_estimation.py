@@ -109,7 +109,8 @@ def parameter_estimation(y, family: Family | str, eps: float, hdi_prob: float = 
     hdi_prob = check_probability("hdi_prob", hdi_prob, source)
     constants = fam.constants(y)
     priors = dict(fam.nuisance_priors(y))
-    if method == "auto":
+    auto = method == "auto"
+    if auto:
         method = "quadrature" if len(priors) <= MAX_QUADRATURE_NUISANCE else "nuts"
     if method not in ("quadrature", "nuts"):
         raise ParameterError("method", method, "must be 'auto', 'quadrature' or 'nuts'", source)
@@ -118,9 +119,18 @@ def parameter_estimation(y, family: Family | str, eps: float, hdi_prob: float = 
                              f"nuisance parameters; {fam.name} has {sorted(priors)}", source)
     warnings: list[str] = []
     if method == "quadrature":
-        idata, d, hdi, mcse, p_h0, post_mean = _quadrature(fam, y, eps, hdi_prob, parameterisation,
-                                                           chains, draws, random_seed, warnings)
-    else:
+        try:
+            idata, d, hdi, mcse, p_h0, post_mean = _quadrature(fam, y, eps, hdi_prob, parameterisation,
+                                                               chains, draws, random_seed, warnings)
+            if not all(np.isfinite(hdi)):
+                raise FloatingPointError(f"non-finite HDI {hdi}")
+        except (FloatingPointError, IndexError, ValueError, ZeroDivisionError) as exc:
+            if not auto:
+                raise
+            # the tabulated posterior broke down (e.g. log m(θ) non-finite at every node): sample it
+            warnings.append(f"quadrature failed ({type(exc).__name__}: {exc}); sampled with NUTS instead")
+            method = "nuts"
+    if method == "nuts":
         idata, d = sample_nuts(fam, y, constants, priors, parameterisation=parameterisation, draws=draws,
                                tune=tune, chains=chains, random_seed=random_seed)
         theta = idata.posterior[THETA].values
