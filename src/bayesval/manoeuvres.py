@@ -180,7 +180,8 @@ class TabulatedSteer(Manoeuvre):
         t = np.asarray(self.times, dtype=float)
         a = np.asarray(self.angles, dtype=float)
         if t.ndim != 1 or t.shape != a.shape or t.size < 2:
-            raise ParameterError("times/angles", (t.shape, a.shape), "need two 1-D tables of equal length >= 2")
+            raise ParameterError("times/angles", (t.shape, a.shape),
+                                 "need two 1-D tables of equal length >= 2")
         bad = np.flatnonzero(~np.isfinite(a))
         if bad.size:
             raise ParameterError(f"angles[{bad[0]}]", float(a[bad[0]]), "steering angle must be finite")

@@ -60,7 +60,8 @@ class AbstractParams:
         known = {f.name for f in fields(self)}
         for name in overrides:
             if name not in known:
-                raise ParameterError(name, overrides[name], f"unknown parameter; known: {sorted(known)}", source)
+                raise ParameterError(name, overrides[name], f"unknown parameter; known: {sorted(known)}",
+                                     source)
         new = replace(self, **{k: float(v) for k, v in overrides.items()})
         new.validate(source)
         return new
