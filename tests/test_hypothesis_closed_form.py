@@ -15,7 +15,7 @@ import pytest
 from scipy import special, stats
 
 from bayesval.errors import ParameterError
-from bayesval.hypothesis import model_comparison, parameter_estimation
+from bayesval.hypothesis import model_comparison, model_comparison_scan, parameter_estimation
 from bayesval.hypothesis.parameter_estimation import hdi_mcse, hdi_of_draws
 from bayesval.likelihood.base import Family
 
@@ -107,6 +107,33 @@ def test_log10_bf01_matches_truncated_normal(ybar, eps):
         assert r.bf01 is None                       # B01 itself does not fit a float
     else:
         assert r.bf01 == pytest.approx(10 ** r.log10_bf01)
+
+
+@pytest.mark.parametrize("ybar", [0.030, 0.0605, 0.200])
+def test_eps_scan_matches_the_closed_form_and_separate_calls(ybar):
+    fam = KnownSigmaNormal(SIGMA)
+    y = data(ybar, SIGMA, N)
+    grid = [0.015, 0.03, 0.045, 0.06, 0.09, 0.12, 0.24]
+    scan = model_comparison_scan(y, fam, list(reversed(grid)))     # any order in, ascending out
+    assert [r.eps for r in scan] == grid
+    for r in scan:
+        assert r.log10_bf01 == pytest.approx(closed_form(ybar, S, r.eps)[0], abs=0.02)
+        single = model_comparison(y, fam, r.eps)
+        assert r.log10_bf01 == pytest.approx(single.log10_bf01, abs=max(2e-3, 3 * r.log10_bf01_error))
+        assert r.decision == single.decision
+
+
+def test_eps_scan_of_a_family_with_nuisance_matches_separate_calls():
+    from bayesval.likelihood.families import get_family
+
+    fam = get_family("laplace_asymmetric")
+    y = np.abs(stats.laplace_asymmetric.rvs(1.3, loc=0.03, scale=0.008, size=300,
+                                            random_state=np.random.default_rng(6)))
+    grid = [0.02, 0.028, 0.033, 0.05]
+    for r in model_comparison_scan(y, fam, grid):
+        single = model_comparison(y, fam, r.eps)
+        tol = 3 * (r.log10_bf01_error + single.log10_bf01_error) + 1e-3
+        assert r.log10_bf01 == pytest.approx(single.log10_bf01, abs=tol), r.eps
 
 
 def test_extreme_evidence_reaches_thousands():

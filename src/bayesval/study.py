@@ -505,7 +505,8 @@ def analyse_metric(
     if options.eps_scan and mc is not None:
         out["eps_scan"] = step(
             "eps_scan",
-            lambda: eps_scan(y, family, eps, out["parameter_estimation"], options, model_comparison),
+            lambda: eps_scan(y, family, eps, out["parameter_estimation"], options, model_comparison,
+                             at_eps=out["model_comparison"]),
         )
     out["objects"].update({"pe": pe, "mc": mc, "ppc": ppc})
     return out
@@ -559,20 +560,24 @@ def eps_scan(
     """log10 B01 and both decisions over a grid of ε (multiples of the configured ε).
 
     The parameter-estimation posterior does not depend on ε (prior U(0, 1)), so its decision at
-    each ε follows from the HDI alone; model comparison is recomputed at each ε (``at_eps``: the
-    result already computed at the configured ε, reused).
+    each ε follows from the HDI alone. Model comparison with the default method takes every ε from
+    one pass of quadrature (:func:`~bayesval.hypothesis.model_comparison_scan`); other methods are
+    recomputed at each ε. ``at_eps``: the result already computed at the configured ε, reused so that
+    the scan shows the same number as the decision table.
     """
     grid = sorted({round(min(max(f * eps, 1e-4), 0.999), 6) for f in EPS_SCAN_FACTORS})
     hdi = pe_d.get("hdi")
     out: dict[str, list] = {"eps": grid, "log10_bf01": [], "mc_decision": [], "pe_decision": []}
-    mc_kw: dict[str, Any] = {"prior_h0": options.prior_h0}
-    if options.mc_method:
-        mc_kw["method"] = options.mc_method
-    for e in grid:
+    if options.mc_method in (None, "default"):
+        from bayesval.hypothesis import model_comparison_scan
+
+        scan = [r.to_dict() for r in model_comparison_scan(y, family, grid, prior_h0=options.prior_h0)]
+    else:
+        scan = [_call(model_comparison, y, family, e, prior_h0=options.prior_h0, method=options.mc_method)
+                .to_dict() for e in grid]
+    for e, r in zip(grid, scan, strict=True):
         if at_eps is not None and e == round(eps, 6):
             r = at_eps
-        else:
-            r = _call(model_comparison, y, family, e, **mc_kw).to_dict()
         out["log10_bf01"].append(jsonable(r.get("log10_bf01")))
         out["mc_decision"].append(r.get("decision"))
         out["pe_decision"].append(pe_decision_at(hdi, e) if hdi else None)

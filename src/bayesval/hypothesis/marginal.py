@@ -530,6 +530,51 @@ def split_evidence(family: Family, y: np.ndarray, eps: float,
     return out
 
 
+def combine_integrals(parts: list[LogIntegral]) -> LogIntegral:
+    """∫ over the union of adjacent intervals from the integrals over each: log values add in log
+    space; the relative θ-quadrature errors add weighted by each part's share of the total."""
+    logs = np.array([p.log_value for p in parts])
+    total = float(special.logsumexp(logs)) if parts else -np.inf
+    with np.errstate(over="ignore", invalid="ignore"):
+        share = np.exp(logs - total) if np.isfinite(total) else np.zeros(len(parts))
+    return LogIntegral(
+        log_value=total,
+        log_value_low=float(special.logsumexp([p.log_value_low for p in parts])) if parts else -np.inf,
+        kronrod_error=float(np.nansum(share * np.array([p.kronrod_error for p in parts]))),
+        panels=np.concatenate([p.panels for p in parts]) if parts else np.empty((0, 2)),
+        panel_log_values=np.concatenate([p.panel_log_values for p in parts]) if parts else np.empty(0),
+        n_rounds=int(sum(p.n_rounds for p in parts)),
+    )
+
+
+def split_evidence_scan(family: Family, y: np.ndarray, eps_values,
+                        parameterisation: Parameterisation = "location",
+                        rtol: float = 1e-3) -> list[SplitEvidence]:
+    """:func:`split_evidence` at every ε of ``eps_values`` (ascending, duplicates dropped) from one
+    pass over [0, 1].
+
+    m(θ) is integrated once over each segment between consecutive ε (each segment to ``rtol`` of
+    its own value, so every sum of segments meets ``rtol`` too); the split at ε_k sums the segments
+    below and above it. The mode of m(θ) is integrated once, not once per ε: the ε scan of the
+    report costs about as much as two values of ε instead of one per value.
+    """
+    y = np.ascontiguousarray(y, dtype=float)
+    eps = np.asarray(sorted({float(e) for e in eps_values}), dtype=float)
+    if eps.size == 0 or eps[0] <= 0.0 or eps[-1] >= 1.0:
+        raise ValueError(f"eps values must lie in (0, 1), got {eps_values!r}")
+    data_key = (id(family), family.name, parameterisation, y.size, hash(y.tobytes()))
+    if data_key not in _MODEL_CACHE:
+        model = StatisticalModel(family, y, parameterisation)
+        logm = MarginalTheta(model)
+        _remember(_MODEL_CACHE, data_key, (model, logm, *mode_and_scale(logm)))
+    model, logm, mode, scale = _MODEL_CACHE[data_key]
+    edges = np.concatenate([[0.0], eps, [1.0]])
+    bp = np.concatenate([seed_breakpoints(mode, scale), eps])
+    segments = [integrate_log(logm, a, b, bp, rtol=rtol) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    return [SplitEvidence(model, logm, combine_integrals(segments[:k]), combine_integrals(segments[k:]),
+                          mode, scale) for k in range(1, eps.size + 1)]
+
+
 # --------------------------------------------------------------------------------------------
 # Tabulated marginal posterior of θ for families with nuisance parameters (PE without sampling)
 # --------------------------------------------------------------------------------------------

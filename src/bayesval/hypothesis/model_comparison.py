@@ -31,7 +31,7 @@ from bayesval.hypothesis.evidence import (
     confidence,
     decide,
 )
-from bayesval.hypothesis.marginal import split_evidence
+from bayesval.hypothesis.marginal import split_evidence, split_evidence_scan
 from bayesval.hypothesis.results import Diagnostics, ModelComparisonResult
 from bayesval.likelihood.base import Family, Parameterisation
 
@@ -69,33 +69,57 @@ def model_comparison(y, family: Family | str, eps: float, prior_h0: float = 0.5,
     prior_h0 = check_probability("prior_h0", prior_h0, source)
     threshold = check_probability("threshold", threshold, source)
     if method == "default":
-        split = split_evidence(fam, y, eps, parameterisation)
-        ln_h0 = split.h0.log_value - math.log(eps)
-        ln_h1 = split.h1.log_value - math.log1p(-eps)
-        log10_bf01 = (ln_h0 - ln_h1) / LN10
-        err = (split.h0.error + split.h1.error) / LN10
-        d = Diagnostics(method="quadrature", quadrature_error=float(split.h0.error + split.h1.error))
-        warnings: list[str] = []
-        if err > MAX_QUADRATURE_ERROR:
-            d.passed = False
-            d.messages.append(f"quadrature error estimate of log10 B01 is {err:.3g} "
-                              f"(> {MAX_QUADRATURE_ERROR})")
-            warnings.extend(d.messages)
-        if not (math.isfinite(ln_h0) or math.isfinite(ln_h1)):
-            raise ParameterError("y", f"{y.size} values", f"the likelihood of {fam.name} is zero on all of "
-                                 f"[0, 1]; B01 is undefined", source)
-        if not (math.isfinite(ln_h0) and math.isfinite(ln_h1)):
-            # one hypothesis is impossible under the data (a bounded support excludes all of it):
-            # B01 is exactly 0 or infinite, not an overflow
-            empty, value = (f"[0, {eps:g}]", "0") if not math.isfinite(ln_h0) else (f"[{eps:g}, 1]", "∞")
-            log10_bf01, err = (-math.inf if value == "0" else math.inf), 0.0
-            warnings.append(f"the likelihood of {fam.name} is zero on all of {empty}: B01 = {value} exactly")
-        return _finish(fam, eps, "default", log10_bf01, err, None, prior_h0, threshold, d, warnings,
-                       log_marginal_h0=float(ln_h0), log_marginal_h1=float(ln_h1))
+        return _from_split(fam, y, eps, split_evidence(fam, y, eps, parameterisation), prior_h0, threshold,
+                           source)
     if method == "model-index":
         return _model_index(fam, y, eps, prior_h0, threshold, parameterisation, draws, tune, chains,
                             random_seed)
     raise ParameterError("method", method, "must be 'default' or 'model-index'", source)
+
+
+def model_comparison_scan(y, family: Family | str, eps_values, prior_h0: float = 0.5, *,
+                          threshold: float = DEFAULT_THRESHOLD,
+                          parameterisation: Parameterisation = "location",
+                          source: str = "argument") -> list[ModelComparisonResult]:
+    """:func:`model_comparison` (default method) at each ε of ``eps_values``, ascending.
+
+    One pass of quadrature over [0, 1] serves every ε (:func:`~bayesval.hypothesis.marginal.
+    split_evidence_scan`); each result equals a separate call to ``rtol`` of the evidence.
+    """
+    fam = as_family(family)
+    y = as_data(y, source)
+    eps = sorted({as_eps(e, source) for e in eps_values})
+    prior_h0 = check_probability("prior_h0", prior_h0, source)
+    threshold = check_probability("threshold", threshold, source)
+    splits = split_evidence_scan(fam, y, eps, parameterisation)
+    return [_from_split(fam, y, e, s, prior_h0, threshold, source) for e, s in zip(eps, splits, strict=True)]
+
+
+def _from_split(fam: Family, y: np.ndarray, eps: float, split, prior_h0: float, threshold: float,
+                source: str) -> ModelComparisonResult:
+    """B01 = p(y | H0)/p(y | H1) (Eq. 2.8) from the two restricted integrals of m(θ)."""
+    ln_h0 = split.h0.log_value - math.log(eps)
+    ln_h1 = split.h1.log_value - math.log1p(-eps)
+    log10_bf01 = (ln_h0 - ln_h1) / LN10
+    err = (split.h0.error + split.h1.error) / LN10
+    d = Diagnostics(method="quadrature", quadrature_error=float(split.h0.error + split.h1.error))
+    warnings: list[str] = []
+    if err > MAX_QUADRATURE_ERROR:
+        d.passed = False
+        d.messages.append(f"quadrature error estimate of log10 B01 is {err:.3g} "
+                          f"(> {MAX_QUADRATURE_ERROR})")
+        warnings.extend(d.messages)
+    if not (math.isfinite(ln_h0) or math.isfinite(ln_h1)):
+        raise ParameterError("y", f"{y.size} values", f"the likelihood of {fam.name} is zero on all of "
+                             f"[0, 1]; B01 is undefined", source)
+    if not (math.isfinite(ln_h0) and math.isfinite(ln_h1)):
+        # one hypothesis is impossible under the data (a bounded support excludes all of it):
+        # B01 is exactly 0 or infinite, not an overflow
+        empty, value = (f"[0, {eps:g}]", "0") if not math.isfinite(ln_h0) else (f"[{eps:g}, 1]", "∞")
+        log10_bf01, err = (-math.inf if value == "0" else math.inf), 0.0
+        warnings.append(f"the likelihood of {fam.name} is zero on all of {empty}: B01 = {value} exactly")
+    return _finish(fam, eps, "default", log10_bf01, err, None, prior_h0, threshold, d, warnings,
+                   log_marginal_h0=float(ln_h0), log_marginal_h1=float(ln_h1))
 
 
 def build_model_index(family: Family, y, eps: float, prior_h0: float = 0.5,

@@ -734,23 +734,30 @@ class StudentT(_ScipyFamily):
     nuisance_names = ("sigma", "nu")
 
     def _mle(self, y):
-        def nll(x):
+        n = y.size
+
+        def nll(x):  # x = (log ν, μ, log σ); value and analytic gradient
             nu, loc, s = np.exp(x[0]), x[1], np.exp(x[2])
-            z2 = ((y - loc) / s) ** 2
+            z = (y - loc) / s
+            q = z * z / nu
+            l1q = np.log1p(q)
             ll = (special.gammaln((nu + 1) / 2) - special.gammaln(nu / 2) - 0.5 * np.log(np.pi * nu)
-                  - np.log(s)) * y.size - (nu + 1) / 2 * np.sum(np.log1p(z2 / nu))
-            return -ll if np.isfinite(ll) else 1e300
+                  - np.log(s)) * n - (nu + 1) / 2 * np.sum(l1q)
+            if not np.isfinite(ll):
+                return 1e300, np.zeros(3)
+            r = 1.0 / (1.0 + q)
+            d_nu = (n * (0.5 * special.digamma((nu + 1) / 2) - 0.5 * special.digamma(nu / 2) - 0.5 / nu)
+                    - 0.5 * np.sum(l1q) + (nu + 1) / (2 * nu) * np.sum(q * r))
+            d_loc = (nu + 1) / (nu * s) * np.sum(z * r)
+            d_logs = -n + (nu + 1) * np.sum(q * r)
+            return -ll, -np.array([d_nu * nu, d_loc, d_logs])
 
         med = float(np.median(y))
         iqr = float(np.subtract(*np.percentile(y, [75, 25])))
-        best = None
-        for nu0 in (3.0, 30.0):                       # heavy- and light-tailed starts
-            x0 = np.array([np.log(nu0), med, np.log(max(iqr / 1.35, 1e-12))])
-            res = optimize.minimize(nll, x0, method="Nelder-Mead",
-                                    options={"xatol": 1e-7, "fatol": 1e-8, "maxiter": 3000})
-            if best is None or res.fun < best.fun:
-                best = res
-        return {"df": float(np.exp(best.x[0])), "loc": float(best.x[1]), "scale": float(np.exp(best.x[2]))}
+        log_s0 = np.log(max(iqr / 1.35, 1e-12))
+        # heavy- and light-tailed starts
+        x = _minimise(nll, [(np.log(3.0), med, log_s0), (np.log(30.0), med, log_s0)], jac=True)
+        return {"df": float(np.exp(x[0])), "loc": float(x[1]), "scale": float(np.exp(x[2]))}
 
     def constants(self, y):
         return {}
