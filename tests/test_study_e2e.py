@@ -86,9 +86,15 @@ def test_every_metric_is_analysed_with_all_sections(doc):
             for section in ("likelihood", "parameter_estimation", "model_comparison", "ppc"):
                 # a section is filled, or the step's failure is reported next to it
                 assert m[section] or any(w.startswith(f"{section} failed:") for w in m["warnings"]), section
-            assert m["likelihood"]["family"] == next(
-                r["family"] for r in m["likelihood"]["ranking"] if not r.get("skipped")
-            )
+            # the best-ranked family that the PPC did not reject (the default likelihood selection)
+            lik = m["likelihood"]
+            passed_over = {r["family"] for r in lik["rejected"]}
+            ranked = [r["family"] for r in lik["ranking"] if not r.get("skipped")]
+            if lik["selected_by"] == "ppc":
+                assert lik["family"] == next(f for f in ranked if f not in passed_over)
+                assert set(ranked[: ranked.index(lik["family"])]) == passed_over
+            else:
+                assert lik["family"] == ranked[0]
 
 
 def test_final_decisions_follow_from_included_metrics(doc):

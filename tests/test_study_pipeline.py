@@ -114,3 +114,80 @@ def test_study_view_of_the_thesis_study():
     assert list(v.metrics.values()) == [0.06, 0.06, 0.03, 0.06, 0.03, 0.03, 0.08, 0.06]  # Table 5.4
     assert v.abstract_params["Izz2"] == 82661.0 and v.samples == 1000
     assert len(v.config_hash) == 64 and v.config_hash == study_view(load_study()).config_hash
+
+
+# ----- likelihood selection (beyond the thesis: the PPC guards the choice) ----------------------
+def _uniform_looking() -> np.ndarray:
+    """d = 0.06 + 0.04·u^1.3, u ~ U(0, 1): the uniform wins by SSE, but its posterior puts E[d] at
+    the mid-range 0.08 while the sample mean is 0.0774, so its PPC of the mean fails."""
+    u = np.random.default_rng(3).random(1000)
+    return 0.06 + 0.04 * u**1.3
+
+
+def test_ppc_selection_passes_over_a_family_whose_ppc_fails():
+    from bayesval.study import analyse_metric
+
+    opts = AnalysisOptions(families=("uniform", "norm", "truncnorm"), eps_scan=False)
+    res = analyse_metric(_uniform_looking(), 0.06, opts, rng_seed=1)
+    lik = res["likelihood"]
+    assert [r["family"] for r in lik["ranking"]][0] == "uniform"
+    assert lik["family"] != "uniform" and lik["selected_by"] == "ppc"
+    assert [r["family"] for r in lik["rejected"]] == ["uniform"]
+    assert lik["rejected"][0]["p_values"]["mean"] in (0.0, 1.0)
+    assert 0.1 <= res["ppc"]["p_values"]["mean"] <= 0.9
+    assert any("passed over: uniform" in w for w in lik["warnings"])
+    # the chosen family's fitted parameters, not the best-ranked family's
+    assert set(lik["params"]) == set(next(r for r in lik["ranking"] if r["family"] == lik["family"])["params"])
+
+
+def test_rank_selection_keeps_the_best_by_sse_as_the_thesis():
+    from bayesval.study import analyse_metric
+
+    opts = AnalysisOptions(families=("uniform", "norm", "truncnorm"), eps_scan=False, select="rank")
+    res = analyse_metric(_uniform_looking(), 0.06, opts, rng_seed=1)
+    assert res["likelihood"]["family"] == "uniform" and res["likelihood"]["selected_by"] == "rank"
+    assert not 0.1 <= res["ppc"]["p_values"]["mean"] <= 0.9       # ... and the PPC then flags it
+
+
+def test_when_no_candidate_passes_the_best_by_sse_is_kept():
+    from bayesval.study import analyse_metric
+
+    opts = AnalysisOptions(families=("uniform", "norm"), eps_scan=False, max_candidates=1)
+    res = analyse_metric(_uniform_looking(), 0.06, opts, rng_seed=1)
+    lik = res["likelihood"]
+    assert lik["family"] == "uniform" and lik["selected_by"] == "rank"
+    assert any("none of the 1 best-ranked families passes" in w for w in lik["warnings"])
+
+
+@pytest.mark.parametrize("field, value", [("select", "best"), ("max_candidates", 0)])
+def test_bad_selection_options_name_the_field(field, value):
+    with pytest.raises(ParameterError, match=field):
+        AnalysisOptions(**{field: value})
+
+
+# ----- parallel analysis -------------------------------------------------------------------
+@pytest.mark.slow
+def test_analyses_in_worker_processes_equal_the_in_process_ones(tmp_path):
+    from bayesval.campaign import load_study
+
+    rng = np.random.default_rng(11)
+    n = 200
+    d = np.stack([rng.beta(3, 80, n), 0.02 + 0.03 * rng.random(n)], axis=-1)[:, None, :]
+    ds = xr.Dataset(
+        {"d": (("sample", "test_case", "metric"), d), "payload_fraction": ("sample", rng.random(n))},
+        coords={"sample": np.arange(n), "test_case": ["TC1"], "metric": ["a", "b"]},
+    )
+    view = study_view(load_study())
+    view = type(view)(**{**view.__dict__, "metrics": {"a": 0.05, "b": 0.03}, "test_cases": {"TC1": {}}})
+    opts = AnalysisOptions(families=("beta", "truncnorm", "uniform", "norm"))
+    serial, dec_s = analyse_campaign(ds, view, tmp_path / "serial", options=opts, workers=0)
+    pooled, dec_p = analyse_campaign(ds, view, tmp_path / "pooled", options=opts, workers=2)
+    assert dec_s == dec_p
+    for m in ("a", "b"):
+        a, b = serial["TC1"][m].to_dict(), pooled["TC1"][m].to_dict()
+        for doc in (a, b):  # wall times differ, nothing else may
+            doc.pop("seconds")
+            for row in doc["likelihood"]["ranking"]:
+                row.pop("fit_seconds")
+        assert a == b, m
+        assert (tmp_path / "pooled" / b["inference_data"]).exists()

@@ -22,6 +22,8 @@ import platform
 import time
 import warnings
 from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import Executor
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Protocol
@@ -30,6 +32,7 @@ import numpy as np
 import xarray as xr
 
 from bayesval.errors import ParameterError
+from bayesval.parallel import as_completed, local_pool, resolve_workers
 
 Decision = Literal["valid", "invalid", "inconclusive"]
 FinalDecision = Literal["accepted", "rejected", "inconclusive"]
@@ -352,6 +355,10 @@ class AnalysisOptions:
 
     rank_by: str = "sse"  # §4.3, Eq. 4.2
     families: tuple[str, ...] | None = None
+    #: "rank": the best family by ``rank_by`` (the thesis); "ppc": the best-ranked of the first
+    #: ``max_candidates`` whose posterior predictive check passes for ``bias_statistics``
+    select: str = "ppc"
+    max_candidates: int = 5
     hdi_prob: float = 0.95  # §2.1.4
     prior_h0: float = 0.5  # Eq. 4.5
     mc_method: str | None = None  # None: the hypothesis module's default (finite log10 B01)
@@ -364,6 +371,12 @@ class AnalysisOptions:
     tune: int | None = None  # of bayesval.hypothesis.parameter_estimation)
     chains: int | None = None
 
+    def __post_init__(self) -> None:
+        if self.select not in ("ppc", "rank"):
+            raise ParameterError("select", self.select, "must be 'ppc' or 'rank'")
+        if not (isinstance(self.max_candidates, int) and self.max_candidates >= 1):
+            raise ParameterError("max_candidates", self.max_candidates, "must be an integer >= 1")
+
     def sampler_kwargs(self) -> dict[str, int]:
         return {
             k: v
@@ -375,6 +388,8 @@ class AnalysisOptions:
         return {
             "rank_by": self.rank_by,
             "families": list(self.families) if self.families else None,
+            "select": self.select,
+            "max_candidates": self.max_candidates,
             "hdi_prob": self.hdi_prob,
             "prior_h0": self.prior_h0,
             "mc_method": self.mc_method,
@@ -421,8 +436,7 @@ def analyse_metric(
     (``objects``) and the InferenceData (``idata``). A step that raises leaves its section empty
     and its error in ``errors`` (the metric's decision is then inconclusive); the others still run.
     """
-    from bayesval.hypothesis import model_comparison, parameter_estimation, posterior_predictive_check
-    from bayesval.likelihood.families import get_family
+    from bayesval.hypothesis import model_comparison
     from bayesval.likelihood.ranking import rank_families
 
     seconds: dict[str, float] = {}
@@ -445,52 +459,47 @@ def analyse_metric(
         try:
             return fn()
         except Exception as exc:  # one failing step is reported, never hides the other results
-            errors.append(
-                f"{name} failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-            )
+            errors.append(_failure(name, exc))
             return None
         finally:
-            seconds[name] = time.perf_counter() - t
+            seconds[name] = seconds.get(name, 0.0) + time.perf_counter() - t
 
     kw = {"families": list(options.families)} if options.families else {}
     ranking = step("likelihood", lambda: rank_families(y, by=options.rank_by, **kw))
     if ranking is None:
         return out
-    best, params, rows, lik_warn = _ranking_dict(ranking)
-    family = get_family(best)
+    best, _, rows, lik_warn = _ranking_dict(ranking)
+    family, pe, ppc, selection, rejected = _select_likelihood(
+        y, eps, ranking, options, rng_seed, step, seconds
+    )
+    if selection == "rank" and options.select == "ppc":
+        lik_warn.append(
+            f"none of the {len(rejected)} best-ranked families passes the posterior predictive "
+            f"check; kept {best}, the best by {options.rank_by.upper()}"
+        )
+    elif family.name != best:
+        k = [r.family for r in ranking.ranked].index(family.name) + 1
+        lik_warn.append(
+            f"{family.name} is rank {k} by {options.rank_by.upper()}; passed over: "
+            + "; ".join(f"{r['family']} ({r['reason']})" for r in rejected)
+        )
     out["likelihood"] = {
-        "family": best,
-        "params": params,
+        "family": family.name,
+        "params": jsonable(dict(ranking.fits[family.name].params)),
         "location": getattr(family, "location", None),
         "location_doc": getattr(family, "location_doc", None),
         "ranked_by": options.rank_by,
+        "selected_by": selection,
+        "rejected": rejected,
         "ranking": rows,
         "warnings": lik_warn,
     }
     out["objects"] = {"ranking": ranking, "family": family}
-
-    pe = step(
-        "parameter_estimation",
-        lambda: _call(
-            parameter_estimation,
-            y,
-            family,
-            eps,
-            hdi_prob=options.hdi_prob,
-            random_seed=rng_seed,
-            **options.sampler_kwargs(),
-        ),
-    )
     mc_kw: dict[str, Any] = {"prior_h0": options.prior_h0}
     if options.mc_method:
         mc_kw["method"] = options.mc_method
     mc = step("model_comparison", lambda: _call(model_comparison, y, family, eps, **mc_kw))
-    ppc = None
     if pe is not None:
-        ppc = step(
-            "ppc",
-            lambda: _call_ppc(posterior_predictive_check, pe, y, family, rng_seed, options.exclude_biased),
-        )
         out["predictive"] = step(
             "ppc_draws", lambda: add_predictive(pe.idata, y, family, options.n_predictive, rng_seed)
         )
@@ -510,6 +519,89 @@ def analyse_metric(
         )
     out["objects"].update({"pe": pe, "mc": mc, "ppc": ppc})
     return out
+
+
+def _select_likelihood(y, eps, ranking, options: AnalysisOptions, rng_seed, step, seconds):
+    """Choose the likelihood family and run its parameter estimation and PPC.
+
+    ``options.select == "rank"``: the best family by the ranking metric (§4.3, the thesis).
+    ``"ppc"``: the best-ranked of the first ``options.max_candidates`` families whose posterior
+    predictive check keeps the p-values of ``options.bias_statistics`` inside the band — a family
+    that fits the histogram best but whose posterior cannot reproduce the observed mean would only
+    be excluded from the decision later (§5.3.2.2). If none passes, the best by the ranking is kept
+    (and its PPC excludes it). Returns (family, PE result, PPC result, "ppc" | "rank", the families
+    passed over with their reasons).
+    """
+    from bayesval.hypothesis import parameter_estimation, posterior_predictive_check
+    from bayesval.likelihood.families import get_family
+
+    ranked = [r.family for r in ranking.ranked]
+    names = ranked[: max(1, options.max_candidates)] if options.select == "ppc" else ranked[:1]
+    rejected: list[dict[str, Any]] = []
+    tried = []
+    for i, name in enumerate(names):
+        family = get_family(name)
+        failures: list[str] = []
+        # the last candidate's failures are the metric's errors; earlier ones are passed over
+        run = step if i == len(names) - 1 else (lambda label, fn, f=failures: _try(seconds, label, fn, f))
+        pe = run(
+            "parameter_estimation",
+            lambda family=family: _call(
+                parameter_estimation,
+                y,
+                family,
+                eps,
+                hdi_prob=options.hdi_prob,
+                random_seed=rng_seed,
+                **options.sampler_kwargs(),
+            ),
+        )
+        ppc = None
+        if pe is not None:
+            ppc = run(
+                "ppc",
+                lambda family=family, pe=pe: _call_ppc(
+                    posterior_predictive_check, pe, y, family, rng_seed, options.exclude_biased
+                ),
+            )
+        tried.append((family, pe, ppc))
+        outside = _deciding_outside(jsonable(ppc.to_dict()), options) if ppc is not None else {}
+        if options.select != "ppc" or (pe is not None and ppc is not None and not outside):
+            return family, pe, ppc, options.select if options.select == "ppc" else "rank", rejected
+        if pe is None or ppc is None:
+            why = "; ".join(failures) or "failed"
+        else:
+            lo, hi = ppc.band
+            why = (
+                "posterior predictive check "
+                + ", ".join(f"p({k}) = {v:.2f}" for k, v in outside.items())
+                + f" outside [{lo:g}, {hi:g}]"
+            )
+        rejected.append(
+            {"family": name, "reason": why, "p_values": jsonable(ppc.p_values) if ppc is not None else None}
+        )
+    # none passed: the best-ranked family with a posterior (its PPC will exclude it from the decision)
+    family, pe, ppc = next((t for t in tried if t[1] is not None), tried[0])
+    return family, pe, ppc, "rank", rejected
+
+
+def _failure(step: str, exc: Exception) -> str:
+    """One-line description of a failed step."""
+    return f"{step} failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+
+
+def _try(seconds: dict[str, float], name: str, fn: Callable, failures: list[str]):
+    """``fn()``, or None if it raises, with the error appended to ``failures`` (a likelihood
+    candidate that fails is passed over, not an error of the metric); its time is added to
+    ``seconds[name]``."""
+    t = time.perf_counter()
+    try:
+        return fn()
+    except Exception as exc:
+        failures.append(_failure(name, exc))
+        return None
+    finally:
+        seconds[name] = seconds.get(name, 0.0) + time.perf_counter() - t
 
 
 def _call(fn: Callable, y, family, eps, **kw):
@@ -584,6 +676,19 @@ def eps_scan(
     return out
 
 
+def _outside(ppc_d: dict) -> dict[str, float]:
+    """The PPC p-values outside the PPC band."""
+    pv = ppc_d.get("p_values") or {}
+    lo, hi = (ppc_d.get("band") or [0.0, 1.0])[:2]
+    return {k: v for k, v in pv.items() if isinstance(v, int | float) and not lo <= v <= hi}
+
+
+def _deciding_outside(ppc_d: dict, options: AnalysisOptions) -> dict[str, float]:
+    """The p-values of ``options.bias_statistics`` outside the band: the model is biased for the
+    decision (§5.3.2.2)."""
+    return {k: v for k, v in _outside(ppc_d).items() if k in options.bias_statistics}
+
+
 def _included(ppc_d: dict, options: AnalysisOptions) -> tuple[bool, str | None, list[str]]:
     """Whether a metric counts for the final decision, the reason if not, and PPC warnings.
 
@@ -591,11 +696,10 @@ def _included(ppc_d: dict, options: AnalysisOptions) -> tuple[bool, str | None, 
     ``options.bias_statistics`` (default T = mean, as the thesis's Tables 5.5/5.9/5.13) leaves the
     PPC band; p-values of the other statistics outside the band are reported as warnings.
     """
-    pv = ppc_d.get("p_values") or {}
     lo, hi = (ppc_d.get("band") or [0.0, 1.0])[:2]
-    outside = {k: v for k, v in pv.items() if isinstance(v, int | float) and not lo <= v <= hi}
-    deciding = {k: v for k, v in outside.items() if k in options.bias_statistics}
-    other = {k: v for k, v in outside.items() if k not in options.bias_statistics}
+    outside = _outside(ppc_d)
+    deciding = _deciding_outside(ppc_d, options)
+    other = {k: v for k, v in outside.items() if k not in deciding}
     warn = []
     if other:
         warn.append(
@@ -641,6 +745,7 @@ def run_study(
     progress: Progress | None = None,
     campaign_progress: bool = False,
     report: bool = True,
+    analysis_workers: int | None = None,
 ) -> StudyResult:
     """Run the whole study and write ``results.json``, the InferenceData files and ``report.html``.
 
@@ -653,6 +758,9 @@ def run_study(
         ``results.json``, ``report.html``.
     samples, workers, scheduler, resume:
         Passed to the campaign (§5.2.1; Dask execution and resumable storage).
+    analysis_workers:
+        Processes for the per-metric analyses and the report's figures (:mod:`bayesval.parallel`;
+        ``None``: one per core, ``0``/``1``: in this process). The numbers do not depend on it.
     """
     from bayesval.campaign import load_study, run_campaign
 
@@ -683,33 +791,35 @@ def run_study(
     timings["campaign"] = time.perf_counter() - t
     progress.finish("campaign", timings["campaign"])
 
-    analyses, decisions = analyse_campaign(
-        campaign, view, out, options=options, progress=progress, timings=timings
-    )
-    n_samples = int(campaign.sizes.get("sample", 0))
-    result = StudyResult(
-        study=view,
-        out_dir=out,
-        campaign=campaign,
-        analyses=analyses,
-        decisions=decisions,
-        timings=timings,
-        options=options.to_dict(),
-        study_obj=study,
-        metadata={
-            "started": started,
-            "versions": versions(),
-            "seed": view.seed,
-            "samples": n_samples,
-            "config_hash": view.config_hash,
-            "workers": workers,
-            "scheduler": scheduler,
-            "resume": resume,
-            "platform": platform.platform(),
-        },
-    )
-    if report:
-        write_outputs(result, progress=progress)
+    n_tasks = len(view.test_cases) * len(view.metrics)
+    with local_pool(analysis_workers, n_tasks) as pool:
+        analyses, decisions = analyse_campaign(
+            campaign, view, out, options=options, progress=progress, timings=timings, executor=pool
+        )
+        result = StudyResult(
+            study=view,
+            out_dir=out,
+            campaign=campaign,
+            analyses=analyses,
+            decisions=decisions,
+            timings=timings,
+            options=options.to_dict(),
+            study_obj=study,
+            metadata={
+                "started": started,
+                "versions": versions(),
+                "seed": view.seed,
+                "samples": int(campaign.sizes.get("sample", 0)),
+                "config_hash": view.config_hash,
+                "workers": workers,
+                "scheduler": scheduler,
+                "resume": resume,
+                "analysis_workers": resolve_workers(analysis_workers, n_tasks),
+                "platform": platform.platform(),
+            },
+        )
+        if report:
+            write_outputs(result, progress=progress, executor=pool)
     result.timings["total"] = time.perf_counter() - t_start
     if result.results_path is not None:  # rewrite with the final total
         from bayesval.report.results_json import write_results
@@ -726,8 +836,16 @@ def analyse_campaign(
     options: AnalysisOptions = AnalysisOptions(),
     progress: Progress | None = None,
     timings: dict[str, float] | None = None,
+    workers: int | None = None,
+    executor: Executor | None = None,
 ) -> tuple[dict[str, dict[str, MetricAnalysis]], dict[str, dict[str, FinalDecision]]]:
-    """Analyse every (test case, metric) of a campaign and decide per test case and approach."""
+    """Analyse every (test case, metric) of a campaign and decide per test case and approach.
+
+    The analyses are independent; they run on ``executor`` if given, else in a local pool of
+    ``workers`` processes (:func:`bayesval.parallel.local_pool`: ``None`` one per core, ``0``/``1``
+    in this process). Results do not depend on the number of processes (each metric has its own
+    seed). Each worker writes its metric's InferenceData to ``inference/<TC>/<metric>.nc`` in ``out``.
+    """
     progress = progress or NullProgress()
     timings = timings if timings is not None else {}
     tcs = [str(v) for v in campaign["test_case"].values]
@@ -753,73 +871,72 @@ def analyse_campaign(
     }
     progress.start("analysis", len(tcs) * len(metrics))
     t0 = time.perf_counter()
-    analyses: dict[str, dict[str, MetricAnalysis]] = {}
+    analyses: dict[str, dict[str, MetricAnalysis]] = {tc: {} for tc in tcs}
     seed = int(view.seed) if view.seed is not None else None
-    for i_tc, tc in enumerate(tcs):
-        analyses[tc] = {}
-        for i_m, metric in enumerate(metrics):
-            eps = view.metrics[metric]
-            d, usable, notes = campaign_d(campaign, tc, metric)
-            summary = data_summary(d, usable)
-            y = d[usable]
-            ma_seed = None if seed is None else seed + 1000 * i_tc + i_m
-            if y.size < options.min_samples:
-                reason = f"excluded from the decision: only {y.size} usable samples (< {options.min_samples})"
-                ma = MetricAnalysis(
-                    tc,
-                    metric,
-                    eps,
-                    summary,
-                    {},
-                    {},
-                    {},
-                    {},
-                    False,
-                    reason,
-                    notes,
-                    d=y,
-                    covariates=covariates(campaign, usable, view.uncertain),
-                )
-            else:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", FutureWarning)
-                    res = analyse_metric(y, eps, options, rng_seed=ma_seed)
-                included, reason, ppc_warn = _included(res["ppc"], options)
-                warn = list(res["errors"]) + list(notes) + ppc_warn
-                warn += [f"likelihood: {w}" for w in res["likelihood"].get("warnings", [])]
-                warn += _diag_warnings(res["parameter_estimation"], "parameter estimation")
-                warn += _diag_warnings(res["model_comparison"], "model comparison")
-                ma = MetricAnalysis(
-                    tc,
-                    metric,
-                    eps,
-                    summary,
-                    res["likelihood"],
-                    res["parameter_estimation"],
-                    res["model_comparison"],
-                    res["ppc"],
-                    included,
-                    reason,
-                    warn,
-                    eps_scan=res["eps_scan"],
-                    seconds=res["seconds"],
-                    d=y,
-                    covariates=covariates(campaign, usable, view.uncertain),
-                    idata=res["idata"],
-                    objects=res["objects"],
-                )
-                for k, v in res["seconds"].items():
-                    stage_t[k] = stage_t.get(k, 0.0) + v
-                t = time.perf_counter()
-                ma.inference_data_path = save_inference(ma, out)
-                stage_t["inference_io"] += time.perf_counter() - t
-            analyses[tc][metric] = ma
-            progress.advance("analysis", 1, f"{tc} {metric}")
+    pending = {}
+    with local_pool(workers, len(tcs) * len(metrics)) if executor is None else nullcontext(executor) as pool:
+        for i_tc, tc in enumerate(tcs):
+            for i_m, metric in enumerate(metrics):
+                eps = view.metrics[metric]
+                d, usable, notes = campaign_d(campaign, tc, metric)
+                y = d[usable]
+                ma = MetricAnalysis(tc, metric, eps, data_summary(d, usable), {}, {}, {}, {}, False, None,
+                                    notes, d=y, covariates=covariates(campaign, usable, view.uncertain))
+                analyses[tc][metric] = ma
+                if y.size < options.min_samples:
+                    ma.exclusion_reason = (
+                        f"excluded from the decision: only {y.size} usable samples (< {options.min_samples})"
+                    )
+                    progress.advance("analysis", 1, f"{tc} {metric}")
+                    continue
+                ma_seed = None if seed is None else seed + 1000 * i_tc + i_m
+                rel = Path("inference") / tc / f"{metric}.nc"
+                future = pool.submit(_analysis_task, y, eps, options, ma_seed, out / rel)
+                pending[future] = (ma, rel)
+        for future in as_completed(pending):
+            ma, rel = pending[future]
+            res = future.result()
+            _fill(ma, res, options)
+            for k, v in res["seconds"].items():
+                stage_t[k] = stage_t.get(k, 0.0) + v
+            if res["idata"] is not None:
+                ma.inference_data_path = rel.as_posix()
+            progress.advance("analysis", 1, f"{ma.test_case} {ma.metric}")
     timings["analysis"] = time.perf_counter() - t0
     timings.update({f"analysis.{k}": v for k, v in stage_t.items()})
     progress.finish("analysis", timings["analysis"])
     decisions = decide(analyses)
     return analyses, decisions
+
+
+def _analysis_task(y: np.ndarray, eps: float, options: AnalysisOptions, seed: int | None,
+                   nc_path: Path) -> dict[str, Any]:
+    """One metric's :func:`analyse_metric`, its InferenceData written to ``nc_path`` (runs in a worker)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = analyse_metric(y, eps, options, rng_seed=seed)
+    t = time.perf_counter()
+    if res["idata"] is not None:
+        write_inference(res["idata"], nc_path)
+    res["seconds"]["inference_io"] = time.perf_counter() - t
+    return res
+
+
+def _fill(ma: MetricAnalysis, res: dict[str, Any], options: AnalysisOptions) -> None:
+    """Put the sections of an :func:`analyse_metric` result, the inclusion and warnings into ``ma``."""
+    included, reason, ppc_warn = _included(res["ppc"], options)
+    warn = list(res["errors"]) + list(ma.warnings) + ppc_warn
+    warn += [f"likelihood: {w}" for w in res["likelihood"].get("warnings", [])]
+    warn += _diag_warnings(res["parameter_estimation"], "parameter estimation")
+    warn += _diag_warnings(res["model_comparison"], "model comparison")
+    ma.likelihood = res["likelihood"]
+    ma.parameter_estimation = res["parameter_estimation"]
+    ma.model_comparison = res["model_comparison"]
+    ma.ppc = res["ppc"]
+    ma.included_in_decision, ma.exclusion_reason, ma.warnings = included, reason, warn
+    ma.eps_scan, ma.seconds = res["eps_scan"], res["seconds"]
+    ma.idata, ma.objects = res["idata"], res["objects"]
 
 
 def decide(analyses: Mapping[str, Mapping[str, MetricAnalysis]]) -> dict[str, dict[str, FinalDecision]]:
@@ -838,21 +955,19 @@ def decide(analyses: Mapping[str, Mapping[str, MetricAnalysis]]) -> dict[str, di
     return out
 
 
-def save_inference(ma: MetricAnalysis, out: Path) -> str | None:
-    """Write the metric's InferenceData to ``inference/<TC>/<metric>.nc``; returns the relative path."""
-    if ma.idata is None:
-        return None
-    rel = Path("inference") / ma.test_case / f"{ma.metric}.nc"
-    path = out / rel
+def write_inference(idata, path: Path) -> None:
+    """Write an InferenceData to netCDF at ``path`` (folders created)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ma.idata.to_netcdf(str(path))
-    return rel.as_posix()
+        idata.to_netcdf(str(path))
 
 
-def write_outputs(result: StudyResult, progress: Progress | None = None) -> None:
-    """Write ``results.json`` and ``report.html`` into the study's output folder."""
+def write_outputs(
+    result: StudyResult, progress: Progress | None = None, executor: Executor | None = None
+) -> None:
+    """Write ``results.json`` and ``report.html`` into the study's output folder (the report's
+    figures rendered on ``executor`` if given)."""
     from bayesval.report.html import write_report
     from bayesval.report.results_json import write_results
 
@@ -862,7 +977,9 @@ def write_outputs(result: StudyResult, progress: Progress | None = None) -> None
     result.results_path = result.out_dir / "results.json"
     write_results(result, result.results_path)
     timings: dict[str, float] = {}
-    result.report_path = write_report(result, result.out_dir / "report.html", timings=timings)
+    result.report_path = write_report(
+        result, result.out_dir / "report.html", timings=timings, executor=executor
+    )
     result.timings["report"] = time.perf_counter() - t
     result.timings.update({f"report.{k}": v for k, v in timings.items()})
     progress.finish("report", result.timings["report"])

@@ -85,12 +85,16 @@ def _run(
     mc_method: str | None,
     draws: int | None = None,
     tune: int | None = None,
+    select: str = "ppc",
+    analysis_workers: int | None = None,
 ) -> None:
     from bayesval.study import AnalysisOptions, run_study
 
-    opts = AnalysisOptions(exclude_biased=not include_biased, mc_method=mc_method, draws=draws, tune=tune)
     t0 = time.perf_counter()
     try:
+        opts = AnalysisOptions(
+            exclude_biased=not include_biased, mc_method=mc_method, draws=draws, tune=tune, select=select
+        )
         result = run_study(
             study,
             out,
@@ -101,6 +105,7 @@ def _run(
             options=opts,
             progress=RichStageProgress(console),
             campaign_progress=True,
+            analysis_workers=analysis_workers,
         )
     except BayesvalError as exc:
         console.print(f"[red]error:[/] {exc}")
@@ -135,6 +140,16 @@ def run_command(
     tune: int | None = typer.Option(
         None, "--tune", min=50, help="NUTS tuning steps per chain (default 1000)."
     ),
+    select: str = typer.Option(
+        "ppc",
+        "--select-likelihood",
+        help="ppc: the best-ranked family whose posterior predictive check passes; "
+        "rank: the best by SSE, as the thesis.",
+    ),
+    analysis_workers: int | None = typer.Option(
+        None, "--analysis-workers", "-j", min=0,
+        help="Processes for the analyses and figures (default: one per core; 0: in this process).",
+    ),
 ) -> None:
     """Run a validation study end to end: campaign, likelihoods, hypothesis tests, report."""
     _run(
@@ -148,6 +163,8 @@ def run_command(
         mc_method=mc_method,
         draws=draws,
         tune=tune,
+        select=select,
+        analysis_workers=analysis_workers,
     )
 
 
@@ -158,11 +175,22 @@ def demo_command(
         None, "--samples", "-n", min=1, help="Number of samples (default: the study's 1000)."
     ),
     workers: int | None = typer.Option(None, "--workers", "-w", min=0, help="Local Dask workers."),
+    select: str = typer.Option(
+        "ppc",
+        "--select-likelihood",
+        help="ppc: the best-ranked family whose posterior predictive check passes; "
+        "rank: the best by SSE, as the thesis.",
+    ),
+    analysis_workers: int | None = typer.Option(
+        None, "--analysis-workers", "-j", min=0,
+        help="Processes for the analyses and figures (default: one per core; 0: in this process).",
+    ),
 ) -> None:
     """The thesis study (90° turn, TC1–TC3, Table 5.4 limits) end to end, with its HTML report.
 
-    Re-running into the same folder reuses the finished campaign there."""
-    resume = (out / "campaign" / "manifest.json").exists()
+    Re-running into the same folder reuses the campaign there if this version of the models
+    computed it; otherwise the campaign is run again."""
+    resume = _same_campaign(out / "campaign")
     _run(
         None,
         out,
@@ -172,4 +200,29 @@ def demo_command(
         resume=resume,
         include_biased=False,
         mc_method=None,
+        select=select,
+        analysis_workers=analysis_workers,
     )
+
+
+def _same_campaign(folder: Path) -> bool:
+    """Whether ``folder`` holds a campaign of the built-in study by this version of the models."""
+    from bayesval.campaign import load_study
+
+    manifest = folder / "manifest.json"
+    if not manifest.exists():
+        return False
+    try:
+        stored = json.loads(manifest.read_text()).get("fingerprint")
+    except (OSError, ValueError):
+        stored = None
+    if stored == load_study(None).fingerprint():
+        return True
+    # keep it (nothing computed is deleted) and start afresh beside it
+    aside = folder.with_name(f"{folder.name}.stale-{time.strftime('%Y%m%d-%H%M%S')}")
+    folder.rename(aside)
+    console.print(
+        f"[yellow]{folder} held a campaign of other settings or another version of the models; "
+        f"moved to {aside.name}, running the campaign again[/]"
+    )
+    return False

@@ -207,25 +207,27 @@ class MarginalTheta:
         return best_z
 
     def _grad_hess(self, theta, z):
-        """Central finite-difference gradient and Hessian of log_joint_z in z (vectorised over θ)."""
+        """Central finite-difference gradient and Hessian of log_joint_z in z (vectorised over θ).
+
+        All 1 + 2D + D(D − 1) stencil points of every θ go to the likelihood in one call: the cost
+        of a call is mostly fixed overhead, not the number of rows."""
         K, D, h = theta.size, self.D, self.h
-        f0 = self._f(theta, z)
-        g = np.empty((K, D))
-        H = np.empty((K, D, D))
         eye = np.eye(D) * h
-        fp = np.empty((K, D))
-        fm = np.empty((K, D))
-        for i in range(D):
-            fp[:, i] = self._f(theta, z + eye[i])
-            fm[:, i] = self._f(theta, z - eye[i])
-            g[:, i] = (fp[:, i] - fm[:, i]) / (2 * h)
-            H[:, i, i] = (fp[:, i] - 2 * f0 + fm[:, i]) / h**2
-        for i in range(D):
-            for j in range(i + 1, D):
-                fpp = self._f(theta, z + eye[i] + eye[j])
-                fmm = self._f(theta, z - eye[i] - eye[j])
-                H[:, i, j] = H[:, j, i] = (fpp - fp[:, i] - fp[:, j] + 2 * f0 - fm[:, i] - fm[:, j] + fmm) \
-                    / (2 * h**2)
+        pairs = [(i, j) for i in range(D) for j in range(i + 1, D)]
+        offsets = [np.zeros(D)] + [eye[i] for i in range(D)] + [-eye[i] for i in range(D)] \
+            + [eye[i] + eye[j] for i, j in pairs] + [-eye[i] - eye[j] for i, j in pairs]
+        stencil = z[:, None, :] + np.array(offsets)[None, :, :]            # (K, P, D)
+        vals = self._f(theta[:, None], stencil)                             # (K, P)
+        f0, fp, fm = vals[:, 0], vals[:, 1:1 + D], vals[:, 1 + D:1 + 2 * D]
+        g = (fp - fm) / (2 * h)
+        H = np.empty((K, D, D))
+        idx = np.arange(D)
+        H[:, idx, idx] = (fp - 2 * f0[:, None] + fm) / h**2
+        n_p = len(pairs)
+        for k, (i, j) in enumerate(pairs):
+            fpp, fmm = vals[:, 1 + 2 * D + k], vals[:, 1 + 2 * D + n_p + k]
+            H[:, i, j] = H[:, j, i] = (fpp - fp[:, i] - fp[:, j] + 2 * f0 - fm[:, i] - fm[:, j] + fmm) \
+                / (2 * h**2)
         return f0, g, H
 
     def conditional_mode(self, theta: np.ndarray, max_iter: int = 60) -> tuple[np.ndarray, np.ndarray]:

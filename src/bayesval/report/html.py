@@ -13,11 +13,14 @@ from __future__ import annotations
 import html
 import time
 import warnings
+from collections.abc import Callable
+from concurrent.futures import Executor, Future
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bayesval.parallel import InProcessExecutor
 from bayesval.report import figures, tables
 
 if TYPE_CHECKING:
@@ -113,7 +116,8 @@ def _label(doc: dict, key: str) -> str:
 
 def _figures_for_test_case(
     doc: dict, tc: str, per_metric: dict[str, MetricAnalysis], prior_h0: float, covariate: str | None
-) -> dict[str, bytes]:
+) -> dict[str, tuple[Callable[..., bytes], tuple]]:
+    """The figure grids of one test case as (figure function, its arguments), to be rendered."""
     items = list(per_metric.items())
     hist, ppc, post, mi, dvx, scan = [], [], [], [], [], []
     for key, ma in items:
@@ -161,14 +165,14 @@ def _figures_for_test_case(
             dvx.append({"label": lab, "d": ma.d, "x": ma.covariates.get(covariate), "eps": ma.eps})
         scan.append({"label": lab, "scan": ma.eps_scan, "eps": ma.eps})
     out = {
-        "hist": figures.d_histograms(hist),
-        "ppc": figures.ppc_grid(ppc),
-        "posterior": figures.posterior_grid(post),
-        "model_index": figures.model_index_grid(mi, prior_h0),
-        "eps_scan": figures.eps_scan_grid(scan),
+        "hist": (figures.d_histograms, (hist,)),
+        "ppc": (figures.ppc_grid, (ppc,)),
+        "posterior": (figures.posterior_grid, (post,)),
+        "model_index": (figures.model_index_grid, (mi, prior_h0)),
+        "eps_scan": (figures.eps_scan_grid, (scan,)),
     }
     if covariate:
-        out["d_vs_x"] = figures.d_vs_covariate(dvx, covariate)
+        out["d_vs_x"] = (figures.d_vs_covariate, (dvx, covariate))
     return out
 
 
@@ -185,20 +189,68 @@ def _p(text: str) -> str:
     return f"<p>{html.escape(text)}</p>"
 
 
-def render(result: StudyResult, doc: dict, timings: dict[str, float] | None = None) -> str:
-    """The report page as a string (``doc`` is the results.json document of ``result``)."""
-    timings = timings if timings is not None else {}
+def _submit_figures(
+    executor: Executor, result: StudyResult, doc: dict, runs: dict[str, Any]
+) -> dict[Any, Future]:
+    """Start rendering every figure of the report on ``executor``; futures of PNG bytes by key
+    ("inputs", ("responses", TC), ("test_case", TC, grid name))."""
     prior_h0 = float(doc["run"]["options"].get("prior_h0", 0.5))
+    covariate = next(iter(doc["study"].get("uncertain") or {}), None)
+    jobs: dict[Any, tuple[Callable[..., bytes], tuple]] = {}
+    for tc in doc["test_cases"]:  # the big grids first: they take longest
+        for name, job in _figures_for_test_case(doc, tc, result.analyses[tc], prior_h0, covariate).items():
+            jobs[("test_case", tc, name)] = job
+    unc = {
+        name: np.asarray(result.campaign[name].values, float)
+        for name in doc["study"].get("uncertain", {})
+        if name in result.campaign
+    }
+    if unc:
+        jobs["inputs"] = (figures.uncertain_histograms, (unc,))
+    if "reference" in runs:
+        nominal = result.study.config.get("timeseries", {}).get("nominal") or {}
+        nom_txt = ", ".join(f"{k} = {v:g}" for k, v in nominal.items())
+        nom_txt = nom_txt or "uncertain parameters at their medians"
+        for tc in doc["test_cases"]:
+            if tc in runs:
+                title = f"{tc}: abstract vs reference, {nom_txt}"
+                jobs[("responses", tc)] = (figures.vehicle_responses, (runs["reference"], runs[tc], title))
+    return {key: executor.submit(fn, *args) for key, (fn, args) in jobs.items()}
+
+
+def render(
+    result: StudyResult, doc: dict, timings: dict[str, float] | None = None, executor: Executor | None = None
+) -> str:
+    """The report page as a string (``doc`` is the results.json document of ``result``); the figures
+    are rendered on ``executor`` (default: in this process)."""
+    timings = timings if timings is not None else {}
     covariate = next(iter(doc["study"].get("uncertain") or {}), None)
     parts: list[str] = []
     s = doc["study"]
+    t = time.perf_counter()
+    runs_error = None
+    try:
+        runs = zero_payload_runs(result)
+    except Exception as exc:  # the report still renders; the reason is shown
+        runs, runs_error = {}, f"nominal-run time series unavailable: {type(exc).__name__}: {exc}"
+    timings["nominal_run"] = time.perf_counter() - t
+    t_fig = time.perf_counter()
+    figs = _submit_figures(executor or InProcessExecutor(), result, doc, runs)
+    rank_by = str(doc["run"]["options"].get("rank_by", "sse"))
+    select = doc["run"]["options"].get("select", "rank")
     parts.append(f"<h1>Validation report: {html.escape(s['name'])}</h1>")
     parts.append(
         _p(
             f"{s['samples']} Monte Carlo samples, seed {s['seed']}, config SHA-256 {s['config_hash'][:16]}…, "
             f"bayesval {doc['run']['versions'].get('bayesval')}, started {doc['run'].get('started', '')}. "
             "Method: Dineff (2021), chapters 4–5: relative differences d = |x_A − x_I| / |x_I| of each "
-            "metric, likelihood chosen by SSE, hypotheses H0: θ_l ≤ ε vs H1: θ_l > ε."
+            f"metric, likelihood ranked by {rank_by.upper()} "
+            + (
+                "(the best-ranked family whose posterior predictive check passes), "
+                if select == "ppc"
+                else "(the best one, as the thesis), "
+            )
+            + "hypotheses H0: θ_l ≤ ε vs H1: θ_l > ε."
         )
     )
     parts.append(tables.to_html(tables.summary_table(doc)))
@@ -220,26 +272,14 @@ def render(result: StudyResult, doc: dict, timings: dict[str, float] | None = No
         + tables.to_html(tables.uncertain_table(doc))
         + "</div></div>"
     )
-    unc = {
-        name: np.asarray(result.campaign[name].values, float)
-        for name in s.get("uncertain", {})
-        if name in result.campaign
-    }
-    if unc:
+    if "inputs" in figs:
         parts.append("<h3>Sampled uncertain parameters (Fig. 5.2)</h3>")
-        parts.append(_img(figures.uncertain_histograms(unc), "histogram of the sampled uncertain parameters"))
-    timings["figures.inputs"] = time.perf_counter() - t
+        parts.append(_img(figs["inputs"].result(), "histogram of the sampled uncertain parameters"))
 
     # zero payload responses
-    t = time.perf_counter()
     parts.append("<h2>Vehicle responses of the nominal run (Figs. 5.3–5.5, B.1–B.3)</h2>")
-    try:
-        runs = zero_payload_runs(result)
-    except Exception as exc:  # the report still renders; the reason is shown
-        runs = {}
-        parts.append(_warn([f"nominal-run time series unavailable: {type(exc).__name__}: {exc}"]))
-    nominal = result.study.config.get("timeseries", {}).get("nominal") or {}
-    nom_txt = ", ".join(f"{k} = {v:g}" for k, v in nominal.items()) or "uncertain parameters at their medians"
+    if runs_error:
+        parts.append(_warn([runs_error]))
     if "reference" not in runs:
         parts.append(
             _warn(
@@ -251,24 +291,14 @@ def render(result: StudyResult, doc: dict, timings: dict[str, float] | None = No
         )
     else:
         for tc in doc["test_cases"]:
-            if tc in runs:
+            if ("responses", tc) in figs:
                 descr = doc["test_cases"][tc].get("description", "")
                 parts.append(f"<h3>{html.escape(tc)} — {html.escape(descr)}</h3>")
-                parts.append(
-                    _img(
-                        figures.vehicle_responses(
-                            runs["reference"], runs[tc], f"{tc}: abstract vs reference, {nom_txt}"
-                        ),
-                        f"{tc} responses and trajectories",
-                    )
-                )
-    timings["figures.responses"] = time.perf_counter() - t
+                parts.append(_img(figs[("responses", tc)].result(), f"{tc} responses and trajectories"))
 
     # per test case
-    t = time.perf_counter()
     for tc, tcdoc in doc["test_cases"].items():
-        per_metric = result.analyses[tc]
-        figs = _figures_for_test_case(doc, tc, per_metric, prior_h0, covariate)
+        fig = {key[2]: f.result() for key, f in figs.items() if key[:2] == ("test_case", tc)}
         dec = tcdoc["decision"]
         parts.append(
             f"<h2>{html.escape(tc)}: {html.escape(tcdoc.get('description', ''))} — parameter estimation "
@@ -277,7 +307,7 @@ def render(result: StudyResult, doc: dict, timings: dict[str, float] | None = No
         )
         metric_warn = [f"{_label(doc, k)}: {w}" for k, m in tcdoc["metrics"].items() for w in m["warnings"]]
         parts.append("<h3>Likelihood of d (§4.3; Fig. 5.6, Tables 5.3/5.8/5.12)</h3>")
-        parts.append(_img(figs["hist"], f"{tc} histograms of d with the chosen likelihood"))
+        parts.append(_img(fig["hist"], f"{tc} histograms of d with the chosen likelihood"))
         parts.append(tables.to_html(tables.likelihood_table(doc, tc)))
         parts.append("<details><summary>Full likelihood rankings per metric (SSE, AIC, BIC, KS)</summary>")
         for key, m in tcdoc["metrics"].items():
@@ -285,19 +315,19 @@ def render(result: StudyResult, doc: dict, timings: dict[str, float] | None = No
                 parts.append(tables.to_html(tables.ranking_table(doc, tc, key)))
         parts.append("</details>")
         parts.append("<h3>Posterior predictive checks (§2.1.5; Fig. 5.7, Table 5.5)</h3>")
-        parts.append(_img(figs["ppc"], f"{tc} posterior predictive checks"))
+        parts.append(_img(fig["ppc"], f"{tc} posterior predictive checks"))
         parts.append(tables.to_html(tables.ppc_table(doc, tc)))
         parts.append(
             "<h3>Parameter estimation: posterior of θ_l, HDI and ROPE (§4.4; Fig. 5.8, Table 5.6)</h3>"
         )
-        parts.append(_img(figs["posterior"], f"{tc} posteriors of the location parameter"))
+        parts.append(_img(fig["posterior"], f"{tc} posteriors of the location parameter"))
         parts.append(tables.to_html(tables.pe_decision_table(doc, tc)))
         parts.append("<h3>Model comparison: model index and Bayes factor (§4.5; Fig. 5.9, Table 5.7)</h3>")
-        parts.append(_img(figs["model_index"], f"{tc} prior and posterior of the model index"))
+        parts.append(_img(fig["model_index"], f"{tc} prior and posterior of the model index"))
         parts.append(tables.to_html(tables.mc_decision_table(doc, tc)))
-        if "d_vs_x" in figs:
+        if "d_vs_x" in fig:
             parts.append(f"<h3>d against {html.escape(covariate)} with the limit ε (beyond the thesis)</h3>")
-            parts.append(_img(figs["d_vs_x"], f"{tc} d against {covariate}"))
+            parts.append(_img(fig["d_vs_x"], f"{tc} d against {covariate}"))
         parts.append("<h3>log10 B01 and the decisions as functions of ε (beyond the thesis)</h3>")
         parts.append(
             _p(
@@ -306,10 +336,10 @@ def render(result: StudyResult, doc: dict, timings: dict[str, float] | None = No
                 "configured ε."
             )
         )
-        parts.append(_img(figs["eps_scan"], f"{tc} decisions against epsilon"))
+        parts.append(_img(fig["eps_scan"], f"{tc} decisions against epsilon"))
         if metric_warn:
             parts.append("<h3>Warnings</h3>" + _warn(metric_warn))
-    timings["figures.test_cases"] = time.perf_counter() - t
+    timings["figures"] = time.perf_counter() - t_fig
 
     # run information
     parts.append("<h2>Run</h2>")
@@ -346,14 +376,19 @@ def render(result: StudyResult, doc: dict, timings: dict[str, float] | None = No
     )
 
 
-def write_report(result: StudyResult, path: str | Path, timings: dict[str, float] | None = None) -> Path:
+def write_report(
+    result: StudyResult,
+    path: str | Path,
+    timings: dict[str, float] | None = None,
+    executor: Executor | None = None,
+) -> Path:
     """Render ``report.html`` for ``result`` (re-reading its results.json document) to ``path``."""
     from bayesval.report.results_json import build_results
 
     doc = build_results(result)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        text = render(result, doc, timings)
+        text = render(result, doc, timings, executor)
     path = Path(path)
     path.write_text(text, encoding="utf-8")
     return path
