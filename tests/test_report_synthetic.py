@@ -323,3 +323,17 @@ def test_report_renders_in_headless_chromium(synthetic, tmp_path):
     rec = open_in_chromium(synthetic.report_path, tmp_path)
     assert rec["errors"] == []
     assert len(rec["widths"]) >= 7 and all(w > 0 for w in rec["widths"])
+
+
+def test_binned_kde_matches_the_exact_gaussian_kde():
+    from bayesval.report.figures import _kde
+
+    rng = np.random.default_rng(0)
+    x = rng.gamma(3.0, 0.01, size=(5, 1000))
+    grid = np.linspace(np.quantile(x, 0.005), np.quantile(x, 0.995), 200)   # some points outside
+    for row, got in zip(x, _kde(x, grid), strict=True):
+        h = 1.06 * np.std(row) * row.size ** (-0.2)
+        z = (grid[:, None] - row[None, :]) / h
+        exact = np.exp(-0.5 * z * z).sum(axis=1) / (row.size * h * np.sqrt(2 * np.pi))
+        assert np.max(np.abs(got - exact)) < 1e-3 * exact.max()
+    assert _kde(x[0], grid).shape == grid.shape

@@ -45,6 +45,10 @@ KRONROD_WEIGHTS = np.concatenate([_WGK[:-1], _WGK[::-1]])
 CHUNK = 2_000_000                                                         # values per loglike call
 _GAUSS_IDX = np.array([1, 3, 5, 7, 9, 11, 13])                           # positions of the 7 Gauss nodes
 GAUSS_WEIGHTS = np.concatenate([_WG[:-1], _WG[::-1]])
+#: Newton steps in the unbounded nuisance coordinates z below this count as converged. The
+#: conditional posterior sd of z is ~1/√n (0.03 at n = 1000); adaptive Gauss–Hermite is insensitive
+#: to a centre that far off, and the finite-difference gradient (step 1e-3) is not accurate below it.
+NEWTON_TOL = 1e-5
 
 
 # --------------------------------------------------------------------------------------------
@@ -264,7 +268,7 @@ class MarginalTheta:
                 z[idx[sel]] = cand[good]
                 accepted[sel] = True
                 t *= 0.5
-            converged = (np.max(np.abs(step), axis=1) < 1e-7) | ~accepted
+            converged = (np.max(np.abs(step), axis=1) < NEWTON_TOL) | ~accepted
             active[idx[converged]] = False
         _, _, H = self._grad_hess(theta, z)
         self._theta_seen = np.concatenate([self._theta_seen, theta])

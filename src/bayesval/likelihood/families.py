@@ -1603,20 +1603,26 @@ class Rice(_ScipyFamily):
 
     def _mle(self, y):
         log_y, y2 = np.log(y), y**2
+        n = y.size
 
-        def nll(x):  # log f = log(y/σ²) − (y² + ν²)/(2σ²) + log I0(yν/σ²), ν = bσ
-            b, s = abs(x[0]), np.exp(x[1])              # the density is even in ν
-            z = y * b / s
-            ll = np.sum(log_y - 2 * np.log(s) - (y2 / s**2 + b**2) / 2 + np.log(special.i0e(z)) + z)
-            return -ll if np.isfinite(ll) else 1e300
+        def nll(x):  # log f = log(y/σ²) − (y² + ν²)/(2σ²) + log I0(yν/σ²), ν = bσ; value and gradient
+            b, s = x[0], np.exp(x[1])                   # the density is even in ν
+            z = y * abs(b) / s
+            i0 = special.i0e(z)
+            ll = np.sum(log_y - 2 * np.log(s) - (y2 / s**2 + b**2) / 2 + np.log(i0) + z)
+            if not np.isfinite(ll):
+                return 1e300, np.zeros(2)
+            ratio = special.i1e(z) / i0                 # d log I0(z) / dz
+            d_b = -n * b + np.sign(b) * np.sum(ratio * y) / s
+            d_logs = -2 * n + np.sum(y2) / s**2 - np.sum(ratio * z)
+            return -ll, -np.array([d_b, d_logs])
 
         # start from the moments: E[y²] = ν² + 2σ², E[y] ≈ ν for ν ≫ σ
         m2, m1 = float(np.mean(y**2)), float(np.mean(y))
         nu0 = max((max(2 * m1**2 - m2, 0.0)) ** 0.5, 1e-3 * m1)
         sig0 = max(((m2 - nu0**2) / 2.0) ** 0.5, 1e-3 * m1)
-        best = optimize.minimize(nll, [nu0 / sig0, np.log(sig0)], method="Nelder-Mead",
-                                 options={"xatol": 1e-9, "fatol": 1e-10, "maxiter": 4000})
-        return {"b": float(abs(best.x[0])), "loc": 0.0, "scale": float(np.exp(best.x[1]))}
+        x = _minimise(nll, [(nu0 / sig0, np.log(sig0))], jac=True)
+        return {"b": float(abs(x[0])), "loc": 0.0, "scale": float(np.exp(x[1]))}
 
     def constants(self, y):
         return {}

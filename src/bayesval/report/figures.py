@@ -202,14 +202,29 @@ def d_histograms(items: Sequence[dict[str, Any]]) -> bytes:
 
 
 def _kde(x: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Gaussian KDE with Scott's bandwidth, evaluated on ``grid`` (vectorised over samples)."""
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if x.size < 2 or np.std(x) == 0:
-        return np.zeros_like(grid)
-    h = 1.06 * np.std(x) * x.size ** (-0.2)
-    z = (grid[:, None] - x[None, :]) / h
-    return np.exp(-0.5 * z * z).sum(axis=1) / (x.size * h * np.sqrt(2 * np.pi))
+    """Gaussian KDE with Scott's bandwidth on an equispaced ``grid``, per row of ``x`` (a 1-D ``x``
+    gives one curve). Each row is binned linearly onto the grid extended by 4 bandwidths on both
+    sides and convolved with the kernel — O(n + grid²) per row instead of O(n·grid); the binning
+    error is far below a figure's resolution."""
+    one = np.ndim(x) == 1
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    out = np.zeros((x.shape[0], grid.size))
+    dx = grid[1] - grid[0]
+    for k, row in enumerate(x):
+        row = row[np.isfinite(row)]
+        if row.size < 2 or np.std(row) == 0:
+            continue
+        h = 1.06 * np.std(row) * row.size ** (-0.2)
+        pad = int(np.ceil(4 * h / dx))
+        m = grid.size + 2 * pad
+        pos = (row - grid[0]) / dx + pad
+        pos = pos[(pos >= 0) & (pos <= m - 1)]
+        i = np.minimum(pos.astype(int), m - 2)
+        w = pos - i
+        counts = np.bincount(i, 1.0 - w, m) + np.bincount(i + 1, w, m)
+        offsets = (np.arange(grid.size)[:, None] + pad - np.arange(m)[None, :]) * dx
+        out[k] = np.exp(-0.5 * (offsets / h) ** 2) @ counts / (row.size * h * np.sqrt(2 * np.pi))
+    return out[0] if one else out
 
 
 def ppc_grid(items: Sequence[dict[str, Any]]) -> bytes:
@@ -230,7 +245,7 @@ def ppc_grid(items: Sequence[dict[str, Any]]) -> bytes:
         lo = min(np.nanquantile(pred, 0.005), d.min())
         hi = max(np.nanquantile(pred, 0.995), d.max())
         grid = np.linspace(lo, hi, 200)
-        dens = np.array([_kde(row, grid) for row in pred])
+        dens = _kde(pred, grid)
         segs = np.stack([np.broadcast_to(grid, dens.shape), dens], axis=-1)
         ax.add_collection(LineCollection(segs, colors=COLOURS["reference"], alpha=0.15, linewidths=0.7))
         ax.plot(grid, dens.mean(axis=0), color=COLOURS["reference"], ls="--", lw=1.2, label="mean predictive")
