@@ -24,7 +24,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/run.py
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests bench examples
+	$(BIN)/ruff check src tests bench examples scripts
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

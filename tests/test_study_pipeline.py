@@ -191,3 +191,37 @@ def test_analyses_in_worker_processes_equal_the_in_process_ones(tmp_path):
                 row.pop("fit_seconds")
         assert a == b, m
         assert (tmp_path / "pooled" / b["inference_data"]).exists()
+
+
+# ----- CLI around the study ---------------------------------------------------------------------
+def test_demo_moves_a_campaign_of_other_models_aside_and_keeps_a_matching_one(tmp_path):
+    import json
+
+    from bayesval.campaign import load_study
+    from bayesval.cli.study import _same_campaign
+
+    folder = tmp_path / "campaign"
+    folder.mkdir()
+    (folder / "manifest.json").write_text(json.dumps({"fingerprint": "computed-by-other-models"}))
+    (folder / "chunk.nc").write_bytes(b"data")
+    assert _same_campaign(folder) is False
+    moved = [p for p in tmp_path.iterdir() if p.name.startswith("campaign.stale-")]
+    assert len(moved) == 1 and (moved[0] / "chunk.nc").read_bytes() == b"data"   # nothing lost
+    assert not folder.exists()
+
+    folder.mkdir()
+    (folder / "manifest.json").write_text(json.dumps({"fingerprint": load_study(None).fingerprint()}))
+    assert _same_campaign(folder) is True and folder.exists()
+    assert _same_campaign(tmp_path / "missing") is False
+
+
+def test_unknown_likelihood_selection_is_a_clear_cli_error(tmp_path):
+    from typer.testing import CliRunner
+
+    from bayesval.cli import app
+
+    res = CliRunner().invoke(app, ["demo", "--out", str(tmp_path / "d"), "--samples", "5",
+                                   "--select-likelihood", "best"])
+    assert res.exit_code == 2
+    assert "select" in res.output and "best" in res.output
+    assert not (tmp_path / "d" / "campaign").exists()          # rejected before any work

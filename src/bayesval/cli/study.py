@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -13,6 +14,25 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from bayesval.cli._app import app
 from bayesval.errors import BayesvalError
+
+#: options shared by ``run`` and ``demo``
+SelectOption = Annotated[
+    str,
+    typer.Option(
+        "--select-likelihood",
+        help="ppc: the best-ranked family whose posterior predictive check passes; "
+        "rank: the best by SSE, as the thesis.",
+    ),
+]
+AnalysisWorkersOption = Annotated[
+    int | None,
+    typer.Option(
+        "--analysis-workers",
+        "-j",
+        min=0,
+        help="Processes for the analyses and figures (default: one per core; 0: in this process).",
+    ),
+]
 
 console = Console()
 if not console.is_terminal:  # files and pipes: wide enough for the decision tables
@@ -140,16 +160,8 @@ def run_command(
     tune: int | None = typer.Option(
         None, "--tune", min=50, help="NUTS tuning steps per chain (default 1000)."
     ),
-    select: str = typer.Option(
-        "ppc",
-        "--select-likelihood",
-        help="ppc: the best-ranked family whose posterior predictive check passes; "
-        "rank: the best by SSE, as the thesis.",
-    ),
-    analysis_workers: int | None = typer.Option(
-        None, "--analysis-workers", "-j", min=0,
-        help="Processes for the analyses and figures (default: one per core; 0: in this process).",
-    ),
+    select: SelectOption = "ppc",
+    analysis_workers: AnalysisWorkersOption = None,
 ) -> None:
     """Run a validation study end to end: campaign, likelihoods, hypothesis tests, report."""
     _run(
@@ -175,16 +187,8 @@ def demo_command(
         None, "--samples", "-n", min=1, help="Number of samples (default: the study's 1000)."
     ),
     workers: int | None = typer.Option(None, "--workers", "-w", min=0, help="Local Dask workers."),
-    select: str = typer.Option(
-        "ppc",
-        "--select-likelihood",
-        help="ppc: the best-ranked family whose posterior predictive check passes; "
-        "rank: the best by SSE, as the thesis.",
-    ),
-    analysis_workers: int | None = typer.Option(
-        None, "--analysis-workers", "-j", min=0,
-        help="Processes for the analyses and figures (default: one per core; 0: in this process).",
-    ),
+    select: SelectOption = "ppc",
+    analysis_workers: AnalysisWorkersOption = None,
 ) -> None:
     """The thesis study (90° turn, TC1–TC3, Table 5.4 limits) end to end, with its HTML report.
 
