@@ -137,7 +137,8 @@ def test_ppc_selection_passes_over_a_family_whose_ppc_fails():
     assert 0.1 <= res["ppc"]["p_values"]["mean"] <= 0.9
     assert any("passed over: uniform" in w for w in lik["warnings"])
     # the chosen family's fitted parameters, not the best-ranked family's
-    assert set(lik["params"]) == set(next(r for r in lik["ranking"] if r["family"] == lik["family"])["params"])
+    chosen_row = next(r for r in lik["ranking"] if r["family"] == lik["family"])
+    assert lik["params"] == chosen_row["params"]
 
 
 def test_rank_selection_keeps_the_best_by_sse_as_the_thesis():
