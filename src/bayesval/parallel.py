@@ -2,11 +2,15 @@
 
 The 24 analyses of a study (test case × metric) and the report's figure grids are independent and
 single-threaded numpy/scipy/matplotlib work, so on a machine with C cores they run up to C times
-faster in C processes. The pool is joblib's loky executor: its workers start fresh interpreters (not
-forks — the campaign has already started numba's thread pool here, and its default threading layer
-is not safe to fork), do not re-run the caller's ``__main__`` (a script without an
-``if __name__ == "__main__"`` guard works), and stay alive for :data:`IDLE_TIMEOUT` seconds, so the
-analyses and then the figures, or a second study in the same session, reuse warm workers.
+faster in C processes.
+
+Where the platform offers ``fork`` (Linux), the workers are forked from this process when the pool
+opens: they start in milliseconds with every module this process has imported, and they do not
+re-run the caller's ``__main__`` (a script without an ``if __name__ == "__main__"`` guard works).
+The study opens the pool after its campaign, before any progress bar runs; the workers never call the
+models' parallel numba kernels (whose thread pool does not survive a fork). Elsewhere the pool is
+joblib's loky executor, whose workers start fresh interpreters (also without re-running
+``__main__``).
 
 ``workers``: ``None`` = one process per core (capped at :data:`MAX_AUTO_WORKERS`), ``0`` or ``1`` = in
 this process (no pool). The Monte Carlo campaign has its own execution backends
@@ -15,9 +19,11 @@ this process (no pool). The Monte Carlo campaign has its own execution backends
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import sys
 from collections.abc import Callable, Iterator
-from concurrent.futures import Executor, Future, as_completed
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from typing import Any
 
@@ -25,9 +31,9 @@ from bayesval.errors import ParameterError
 
 #: default number of worker processes at most (more rarely pays for the start-up of each)
 MAX_AUTO_WORKERS = 8
-#: seconds an idle worker process waits for more work before it exits
+#: seconds an idle loky worker waits for more work before it exits
 IDLE_TIMEOUT = 120
-#: one compute thread per worker: the pool already uses every core
+#: one compute thread per loky worker: the pool already uses every core
 _WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                "NUMBA_NUM_THREADS": "1"}
 
@@ -59,22 +65,42 @@ def resolve_workers(
     return n
 
 
+def _can_fork() -> bool:
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+
+
+def _noop() -> int:
+    return os.getpid()
+
+
 @contextmanager
 def local_pool(workers: int | None, n_tasks: int | None = None) -> Iterator[Executor]:
-    """A pool of :func:`resolve_workers` worker processes (joblib's reusable loky executor), or an
-    in-process executor when that is 1. Leaving the block waits for the tasks submitted in it."""
+    """A pool of :func:`resolve_workers` worker processes, or an in-process executor when that is 1.
+
+    Leaving the block waits for the tasks submitted in it; a forked pool is then shut down, a loky
+    pool stays for reuse (:data:`IDLE_TIMEOUT`)."""
     n = resolve_workers(workers, n_tasks)
     if n <= 1:
         yield InProcessExecutor()
         return
+    if _can_fork():
+        pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("fork"))
+        try:
+            # fork every worker now, while this process runs no other Python thread of ours
+            for f in [pool.submit(_noop) for _ in range(n)]:
+                f.result()
+            yield pool
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+        return
     from joblib.externals.loky import get_reusable_executor
 
-    pool = get_reusable_executor(max_workers=n, timeout=IDLE_TIMEOUT, env=_WORKER_ENV)
+    loky = get_reusable_executor(max_workers=n, timeout=IDLE_TIMEOUT, env=_WORKER_ENV)
     futures: list[Future] = []
 
     class _Tracked(Executor):
         def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> Future:
-            f = pool.submit(fn, *args, **kwargs)
+            f = loky.submit(fn, *args, **kwargs)
             futures.append(f)
             return f
 

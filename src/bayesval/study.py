@@ -777,26 +777,26 @@ def run_study(
     view = study_view(study)
     timings["config"] = time.perf_counter() - t
 
+    t = time.perf_counter()
+    progress.start("campaign", samples or view.samples)
+    campaign = run_campaign(
+        study,
+        out / "campaign",
+        samples=samples,
+        workers=workers,
+        scheduler=scheduler,
+        resume=resume,
+        progress=campaign_progress,
+    )
+    timings["campaign"] = time.perf_counter() - t
+    progress.finish("campaign", timings["campaign"])
+
     n_tasks = len(view.test_cases) * len(view.metrics)
-    with local_pool(analysis_workers, n_tasks) as pool:
-        # the workers start (imports, compiled kernels) while this process runs the campaign
-        n_workers = resolve_workers(analysis_workers, n_tasks)
-        warm = [pool.submit(warm_up) for _ in range(n_workers)] if n_workers > 1 else []
-        t = time.perf_counter()
-        progress.start("campaign", samples or view.samples)
-        campaign = run_campaign(
-            study,
-            out / "campaign",
-            samples=samples,
-            workers=workers,
-            scheduler=scheduler,
-            resume=resume,
-            progress=campaign_progress,
-        )
-        timings["campaign"] = time.perf_counter() - t
-        progress.finish("campaign", timings["campaign"])
-        for f in warm:
-            f.exception()  # wait; a failed warm-up only means a cold first task
+    n_workers = resolve_workers(analysis_workers, n_tasks)
+    t = time.perf_counter()
+    preload_analysis()  # imported once here, inherited by forked workers
+    with local_pool(n_workers, n_tasks) as pool:
+        timings["analysis_start"] = time.perf_counter() - t  # imports and worker start-up
         analyses, decisions = analyse_campaign(
             campaign, view, out, options=options, progress=progress, timings=timings, executor=pool
         )
@@ -913,18 +913,16 @@ def analyse_campaign(
     return analyses, decisions
 
 
-def warm_up() -> None:
-    """Import and exercise what an analysis and a figure need (arviz, the compiled likelihood
-    kernels, matplotlib), so that a fresh worker process pays its start-up before the first task."""
-    from bayesval.hypothesis import model_comparison, parameter_estimation
-    from bayesval.likelihood.families import get_family
-    from bayesval.report import figures  # noqa: F401  (imports matplotlib)
+def preload_analysis() -> None:
+    """Import what the analyses and figures need (the hypothesis tests with ArviZ, the likelihood
+    families, matplotlib): this process needs ArviZ to read the workers' results anyway, and workers
+    forked afterwards inherit the modules instead of importing them each."""
+    import arviz  # noqa: F401
 
-    y = np.random.default_rng(0).beta(3.0, 80.0, 40)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        parameter_estimation(y, get_family("laplace_asymmetric"), 0.05, random_seed=0)
-        model_comparison(y, get_family("beta"), 0.05)
+    import bayesval.hypothesis  # noqa: F401
+    import bayesval.likelihood.families  # noqa: F401
+    import bayesval.likelihood.ranking  # noqa: F401
+    import bayesval.report.figures  # noqa: F401
 
 
 def _analysis_task(y: np.ndarray, eps: float, options: AnalysisOptions, seed: int | None,
