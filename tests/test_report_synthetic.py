@@ -337,3 +337,15 @@ def test_binned_kde_matches_the_exact_gaussian_kde():
         exact = np.exp(-0.5 * z * z).sum(axis=1) / (row.size * h * np.sqrt(2 * np.pi))
         assert np.max(np.abs(got - exact)) < 1e-3 * exact.max()
     assert _kde(x[0], grid).shape == grid.shape
+
+
+def test_ranking_table_marks_the_chosen_and_the_passed_over_families():
+    row = {"sse": 1.0, "aic": 1.0, "bic": 1.0, "ks": 0.1}
+    lik = {
+        "family": "norm",
+        "rejected": [{"family": "uniform", "reason": "posterior predictive check p(mean) = 1.00"}],
+        "ranking": [{"family": "uniform", **row}, {"family": "norm", **row}, {"family": "t", **row}],
+    }
+    doc = {"test_cases": {"TC1": {"metrics": {"m": {"likelihood": lik}}}}, "study": {"metrics": {}}}
+    names = [r[0] for r in tables.ranking_table(doc, "TC1", "m").rows]
+    assert names == ["uniform (passed over: PPC)", "norm (chosen)", "t"]

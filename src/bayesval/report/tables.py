@@ -129,10 +129,16 @@ def ranking_table(doc: dict, tc: str, metric: str, top: int = 6) -> Table:
     lik = doc["test_cases"][tc]["metrics"][metric].get("likelihood") or {}
     rows = []
     ranking = lik.get("ranking") or []
+    passed_over = {x["family"] for x in lik.get("rejected") or []}
     for r in [r for r in ranking if not r.get("skipped")][:top]:
+        name = str(r.get("family"))
+        if name == lik.get("family"):
+            name += " (chosen)"
+        elif name in passed_over:
+            name += " (passed over: PPC)"
         rows.append(
             [
-                str(r.get("family")),
+                name,
                 fmt(r.get("sse")),
                 fmt(r.get("aic"), 6),
                 fmt(r.get("bic"), 6),
