@@ -307,3 +307,56 @@ def test_a_hypothesis_excluded_by_the_support_gives_an_exact_bayes_factor():
     low = np.random.default_rng(2).uniform(0.01, 0.03, 400)
     r = model_comparison(low, "uniform", 0.06)
     assert r.log10_bf01 == np.inf and r.confidence == 1.0 and r.decision == "valid"
+
+
+def test_uniform_width_is_integrated_out_exactly():
+    """The uniform family's width has a hard lower edge (the data's range) that Gauss–Hermite
+    quadrature cannot follow; it is integrated out in closed form (m(θ) ∝ w₀^(1−n) − W^(1−n))."""
+    from scipy import integrate
+
+    from bayesval.likelihood.families import get_family
+
+    fam = get_family("uniform")
+    y = np.random.default_rng(2).uniform(0.01, 0.05, 300)
+    n, W = y.size, fam.nuisance_priors(y)["width"].upper
+    collapsed = fam.collapsed_nuisance(y)
+    for theta in (0.0295, 0.03, 0.031, 0.035):
+        w0 = 2 * max(theta - y.min(), y.max() - theta)
+        ref = n * np.log(w0)            # scale the integrand to order one at its edge
+
+        def integrand(w, theta=theta, ref=ref):
+            return np.exp(fam.loglike(y, theta, {"width": w}) - np.log(W) + ref)
+
+        val = integrate.quad(integrand, w0, W, points=[w0 * (1 + 1 / n)], limit=500, epsabs=0)[0]
+        assert collapsed.log_marginal(np.array([theta]))[0] == pytest.approx(np.log(val) - ref, abs=1e-8)
+    # exact conditional draws of the width: the mean of the density ∝ w^(−n) on [w0, W]
+    w = collapsed.sample(np.full(200_000, 0.03), np.random.default_rng(0))["width"]
+    w0 = 2 * max(0.03 - y.min(), y.max() - 0.03)
+    mean = (n - 1) / (n - 2) * w0 * (1 - (w0 / W) ** (n - 2)) / (1 - (w0 / W) ** (n - 1))
+    assert w.min() >= w0 and w.max() <= W
+    assert w.mean() == pytest.approx(mean, rel=1e-4)
+
+
+def test_uniform_bayes_factor_is_accurate_and_its_joint_draws_exact():
+    from scipy import integrate
+
+    from bayesval.likelihood.families import get_family
+
+    fam = get_family("uniform")
+    y = np.random.default_rng(2).uniform(0.01, 0.05, 300)
+    log_m = fam.collapsed_nuisance(y).log_marginal
+    peak = float(np.max(log_m(np.linspace(0.02, 0.04, 4001))))
+
+    def z(a, b):
+        pts = [0.5 * (y.min() + y.max())]
+        f = lambda t: float(np.exp(log_m(np.array([t]))[0] - peak))  # noqa: E731
+        return integrate.quad(f, a, b, points=[p for p in pts if a < p < b], limit=500, epsabs=0)[0]
+
+    for eps in (0.0299, 0.0302):
+        expected = math.log10(z(0.0, eps) / eps) - math.log10(z(eps, 1.0) / (1 - eps))
+        r = model_comparison(y, fam, eps)
+        assert r.log10_bf01 == pytest.approx(expected, abs=0.01)
+        assert r.log10_bf01_error < 0.01
+    pe = parameter_estimation(y, fam, 0.03, random_seed=1)
+    assert pe.diagnostics.ess_bulk_min == pe.diagnostics.draws      # exact draws, no resampling
+    assert "width" in pe.idata.posterior

@@ -226,3 +226,26 @@ def test_unknown_likelihood_selection_is_a_clear_cli_error(tmp_path):
     assert res.exit_code == 2
     assert "select" in res.output and "best" in res.output
     assert not (tmp_path / "d" / "campaign").exists()          # rejected before any work
+
+
+def test_a_ppc_on_too_few_effective_draws_does_not_count(monkeypatch):
+    import bayesval.hypothesis as hyp
+    from bayesval.study import MIN_PPC_EFFECTIVE_DRAWS, analyse_metric
+
+    real = hyp.parameter_estimation
+
+    def degenerate_for_uniform(y, family, eps, **kw):
+        res = real(y, family, eps, **kw)
+        if getattr(family, "name", family) == "uniform":
+            res.diagnostics.ess_bulk_min = 5.0       # as a collapsed importance resampling would give
+        return res
+
+    monkeypatch.setattr(hyp, "parameter_estimation", degenerate_for_uniform)
+    y = np.random.default_rng(2).uniform(0.01, 0.05, 300)    # uniform data: its PPC of the mean passes
+    opts = AnalysisOptions(families=("uniform", "norm"), eps_scan=False)
+    assert 0.1 <= analyse_metric(y, 0.06, AnalysisOptions(families=("uniform",), eps_scan=False),
+                                 rng_seed=1)["ppc"]["p_values"]["mean"] <= 0.9
+    lik = analyse_metric(y, 0.06, opts, rng_seed=1)["likelihood"]
+    assert lik["family"] == "norm"
+    assert lik["rejected"][0]["family"] == "uniform"
+    assert f"5 effective posterior draws (< {MIN_PPC_EFFECTIVE_DRAWS})" in lik["rejected"][0]["reason"]

@@ -526,7 +526,8 @@ def _select_likelihood(y, eps, ranking, options: AnalysisOptions, rng_seed, step
 
     ``options.select == "rank"``: the best family by the ranking metric (§4.3, the thesis).
     ``"ppc"``: the best-ranked of the first ``options.max_candidates`` families whose posterior
-    predictive check keeps the p-values of ``options.bias_statistics`` inside the band — a family
+    predictive check keeps the p-values of ``options.bias_statistics`` inside the band, computed
+    from at least :data:`MIN_PPC_EFFECTIVE_DRAWS` effective posterior draws — a family
     that fits the histogram best but whose posterior cannot reproduce the observed mean would only
     be excluded from the decision later (§5.3.2.2). If none passes, the best by the ranking is kept
     (and its PPC excludes it). Returns (family, PE result, PPC result, "ppc" | "rank", the families
@@ -566,10 +567,18 @@ def _select_likelihood(y, eps, ranking, options: AnalysisOptions, rng_seed, step
             )
         tried.append((family, pe, ppc))
         outside = _deciding_outside(jsonable(ppc.to_dict()), options) if ppc is not None else {}
-        if options.select != "ppc" or (pe is not None and ppc is not None and not outside):
+        ess = _posterior_ess(pe)
+        if options.select != "ppc" or (
+            pe is not None and ppc is not None and not outside and ess >= MIN_PPC_EFFECTIVE_DRAWS
+        ):
             return family, pe, ppc, options.select if options.select == "ppc" else "rank", rejected
         if pe is None or ppc is None:
             why = "; ".join(failures) or "failed"
+        elif not outside:
+            why = (
+                f"posterior predictive check rests on {ess:.0f} effective posterior draws "
+                f"(< {MIN_PPC_EFFECTIVE_DRAWS})"
+            )
         else:
             lo, hi = ppc.band
             why = (
@@ -588,6 +597,16 @@ def _select_likelihood(y, eps, ranking, options: AnalysisOptions, rng_seed, step
 def _failure(step: str, exc: Exception) -> str:
     """One-line description of a failed step."""
     return f"{step} failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+
+
+#: a likelihood candidate's PPC counts only with at least this many effective posterior draws
+MIN_PPC_EFFECTIVE_DRAWS = 100
+
+
+def _posterior_ess(pe) -> float:
+    """Smallest effective sample size of a parameter-estimation result's posterior draws."""
+    ess = getattr(getattr(pe, "diagnostics", None), "ess_bulk_min", None)
+    return float(ess) if ess is not None and math.isfinite(ess) else math.inf
 
 
 def _try(seconds: dict[str, float], name: str, fn: Callable, failures: list[str]):

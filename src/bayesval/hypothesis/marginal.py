@@ -102,8 +102,15 @@ class StatisticalModel:
             self.constants = self.family.constants(self.y)
         if self.priors is None:
             self.priors = dict(self.family.nuisance_priors(self.y))
-        self.names = list(self.priors)
-        self._ll = self.family.loglike_function(self.y, self.constants, self.parameterisation)
+        #: nuisance integrated out in closed form by the family (then nothing is left for quadrature)
+        self.collapsed = self.family.collapsed_nuisance(self.y, self.constants, self.parameterisation) \
+            if self.priors else None
+        if self.collapsed is not None:
+            self.names = []
+            self._ll = lambda theta, nuisance=None: self.collapsed.log_marginal(theta)
+        else:
+            self.names = list(self.priors)
+            self._ll = self.family.loglike_function(self.y, self.constants, self.parameterisation)
 
     @property
     def n_nuisance(self) -> int:
@@ -750,8 +757,9 @@ def joint_draws(split: SplitEvidence, table: TabulatedPosterior, n: int, rng: np
     m = int(n_proposals or 2 * n)
     theta = table.grid.draws(m, rng)
     D = logm.D
-    if D == 0:
-        return JointDraws(theta[:n], {}, float(m), m, 1.0 / m)
+    if D == 0:  # θ's posterior is exact; a collapsed nuisance is drawn exactly given θ
+        nuisance = model.collapsed.sample(theta[:n], rng) if model.collapsed is not None else {}
+        return JointDraws(theta[:n], nuisance, float(n), n, 1.0 / n)   # iid: ESS = n
     z0, chol = table.conditional(theta)
     chol = chol * proposal_scale
     xi = rng.standard_normal((m, D))

@@ -23,7 +23,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import ClassVar, Literal, Protocol
 
 import numpy as np
 from scipy import stats
@@ -84,6 +84,16 @@ class FitResult:
     loglik: float                 # Σ log pdf(y) at the fitted parameters
     n_free: int                   # number of parameters actually estimated (for AIC/BIC)
     fit_seconds: float
+
+
+class CollapsedNuisance(Protocol):
+    """A family's nuisance parameters integrated out analytically for one dataset."""
+
+    def log_marginal(self, theta: np.ndarray) -> np.ndarray:
+        """log ∫ p(y | θ, η) p(η) dη for each θ (−inf where impossible)."""
+
+    def sample(self, theta: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """Exact draws of η | θ, y, one per entry of ``theta``, by nuisance name."""
 
 
 class Family(ABC):
@@ -159,6 +169,14 @@ class Family(ABC):
             return self.loglike(y, theta, nuisance, constants, parameterisation)
 
         return loglike
+
+    def collapsed_nuisance(self, y: np.ndarray, constants: dict[str, float] | None = None,
+                           parameterisation: Parameterisation = "location") -> CollapsedNuisance | None:
+        """The nuisance parameters integrated out in closed form for dataset ``y``, or None (the
+        default: quadrature integrates them). Families whose conditional posterior of the nuisance
+        has a hard edge that Gauss–Hermite quadrature cannot follow (the uniform's width) provide it.
+        """
+        return None
 
     @abstractmethod
     def pymc_dist(self, name: str, theta, nuisance: dict, constants: dict[str, float],

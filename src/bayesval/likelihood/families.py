@@ -928,6 +928,33 @@ class Cauchy(_LocScale):
         return pm.Cauchy(name, alpha=theta, beta=nuisance["beta"], observed=observed)
 
 
+class _UniformWidth:
+    """:class:`~bayesval.likelihood.base.CollapsedNuisance` of the uniform family (see
+    :meth:`Uniform.collapsed_nuisance`)."""
+
+    def __init__(self, y: np.ndarray, upper: float) -> None:
+        self.n, self.lo, self.hi, self.upper = y.size, float(np.min(y)), float(np.max(y)), float(upper)
+
+    def _w0(self, theta):
+        return 2.0 * np.maximum(theta - self.lo, self.hi - theta)
+
+    def log_marginal(self, theta):
+        theta = np.asarray(theta, dtype=float)
+        w0, n, W = self._w0(theta), self.n, self.upper
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = (n - 1) * (np.log(w0) - np.log(W))            # log (w0/W)^(n−1) ≤ 0
+            out = -np.log(W) - np.log(n - 1) + (1 - n) * np.log(w0) + np.log(-np.expm1(ratio))
+        return np.where((w0 > 0) & (w0 < W), out, -np.inf)
+
+    def sample(self, theta, rng):
+        theta = np.asarray(theta, dtype=float)
+        w0, n = self._w0(theta), self.n
+        r = np.exp((n - 1) * (np.log(w0) - np.log(self.upper)))   # (w0/W)^(n−1)
+        u = rng.random(theta.shape)
+        # inverse CDF of w^(−n) on [w0, W]: w = w0 · (1 − u (1 − r))^(−1/(n−1))
+        return {"width": w0 * np.exp(-np.log1p(-u * (1.0 - r)) / (n - 1))}
+
+
 class Uniform(_ScipyFamily):
     """Uniform on [θ − w/2, θ + w/2]; θ_l = the centre (= E[y]; scipy's loc is the lower bound, not a
     location), width w ~ U(0, 4·range(y)) unknown."""
@@ -959,6 +986,12 @@ class Uniform(_ScipyFamily):
 
     def _prepare(self, y, constants):
         return {"n": y.size, "y_min": float(np.min(y)), "y_max": float(np.max(y))}
+
+    def collapsed_nuisance(self, y, constants=None, parameterisation="location"):
+        """The width w ~ U(0, W) integrated out exactly: the data need w ≥ w₀(θ) = 2·max(θ − min y,
+        max y − θ), so m(θ) = ∫_{w₀}^{W} w^(−n)/W dw = (w₀^(1−n) − W^(1−n)) / ((n − 1) W), and
+        w | θ, y has the density ∝ w^(−n) on [w₀, W] (drawn by inverse CDF)."""
+        return _UniformWidth(np.asarray(y, dtype=float), self.nuisance_priors(y)["width"].upper)
 
     def _loglike_native(self, d, loc, scale):
         inside = ((d["y_min"] - loc) / scale >= 0) & ((d["y_max"] - loc) / scale <= 1)
