@@ -189,13 +189,18 @@ def _p(text: str) -> str:
     return f"<p>{html.escape(text)}</p>"
 
 
+def _covariate(doc: dict) -> str | None:
+    """The sampled parameter the report plots d against: the study's first uncertain parameter."""
+    return next(iter(doc["study"].get("uncertain") or {}), None)
+
+
 def _submit_figures(
     executor: Executor, result: StudyResult, doc: dict, runs: dict[str, Any]
 ) -> dict[Any, Future]:
     """Start rendering every figure of the report on ``executor``; futures of PNG bytes by key
     ("inputs", ("responses", TC), ("test_case", TC, grid name))."""
     prior_h0 = float(doc["run"]["options"].get("prior_h0", 0.5))
-    covariate = next(iter(doc["study"].get("uncertain") or {}), None)
+    covariate = _covariate(doc)
     jobs: dict[Any, tuple[Callable[..., bytes], tuple]] = {}
     for tc in doc["test_cases"]:  # the big grids first: they take longest
         for name, job in _figures_for_test_case(doc, tc, result.analyses[tc], prior_h0, covariate).items():
@@ -224,7 +229,7 @@ def render(
     """The report page as a string (``doc`` is the results.json document of ``result``); the figures
     are rendered on ``executor`` (default: in this process)."""
     timings = timings if timings is not None else {}
-    covariate = next(iter(doc["study"].get("uncertain") or {}), None)
+    covariate = _covariate(doc)
     parts: list[str] = []
     s = doc["study"]
     t = time.perf_counter()
