@@ -17,7 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 from bayesval.report.results_json import load_results
-from bayesval.study import final_decision, pe_decision_at
+from bayesval.study import final_decision, rope_decision
 
 pytestmark = pytest.mark.slow
 N = 60
@@ -117,7 +117,7 @@ def test_pe_decision_is_hdi_against_rope(doc):
     for tc in doc["test_cases"].values():
         for m in tc["metrics"].values():
             pe = m["parameter_estimation"]
-            assert pe["decision"] == pe_decision_at(pe["hdi"], m["eps"])
+            assert pe["decision"] == rope_decision(pe["hdi"], m["eps"])
 
 
 def test_eps_scan_contains_the_configured_eps(doc):

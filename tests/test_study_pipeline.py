@@ -15,7 +15,7 @@ from bayesval.study import (
     data_summary,
     decide,
     final_decision,
-    pe_decision_at,
+    rope_decision,
     study_view,
 )
 
@@ -50,7 +50,7 @@ def test_final_decision_rejects_unknown_words():
     ],
 )
 def test_hdi_rope_rule(hdi, eps, expected):
-    assert pe_decision_at(hdi, eps) == expected
+    assert rope_decision(hdi, eps) == expected
 
 
 def _ds() -> xr.Dataset:

@@ -26,38 +26,20 @@ from concurrent.futures import Executor
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import xarray as xr
 
 from bayesval.errors import ParameterError
+from bayesval.hypothesis.decisions import Decision, FinalDecision, final_decision, rope_decision
 from bayesval.parallel import as_completed, local_pool, resolve_workers
+from bayesval.serialize import jsonable
 
-Decision = Literal["valid", "invalid", "inconclusive"]
-FinalDecision = Literal["accepted", "rejected", "inconclusive"]
 APPROACHES = ("parameter_estimation", "model_comparison")
 
 #: default ε grid for the "decision as a function of ε" figure: multiples of the configured ε.
 EPS_SCAN_FACTORS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 4.0)
-
-
-# ----- decisions ------------------------------------------------------------------------------
-def final_decision(decisions: Iterable[str]) -> FinalDecision:
-    """Combine per-metric decisions of the metrics included in the decision (§5.4.2.3).
-
-    ``rejected`` if any is ``invalid``; ``accepted`` if there is at least one and all are ``valid``;
-    ``inconclusive`` otherwise (some inconclusive, or no metric left to decide on).
-    """
-    ds = [str(d).lower() for d in decisions]
-    for d in ds:
-        if d not in ("valid", "invalid", "inconclusive"):
-            raise ParameterError("decision", d, "must be one of valid, invalid, inconclusive")
-    if any(d == "invalid" for d in ds):
-        return "rejected"
-    if ds and all(d == "valid" for d in ds):
-        return "accepted"
-    return "inconclusive"
 
 
 def pe_decision_at(hdi: tuple[float, float], eps: float) -> Decision:
@@ -224,32 +206,6 @@ class StudyResult:
 
 
 # ----- helpers ----------------------------------------------------------------------------
-def jsonable(obj: Any) -> Any:
-    """Convert numpy scalars/arrays, paths, tuples to JSON types; non-finite floats become ``None``."""
-    if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [jsonable(v) for v in obj.tolist()]
-    if isinstance(obj, np.bool_ | bool):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, float | np.floating):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, Path):
-        return str(obj)
-    if obj is None or isinstance(obj, str | int):
-        return obj
-    if hasattr(obj, "to_dict"):
-        return jsonable(obj.to_dict())
-    if hasattr(obj, "model_dump"):
-        return jsonable(obj.model_dump(mode="json"))
-    return str(obj)
-
-
 def data_summary(d_all: np.ndarray, usable: np.ndarray) -> dict[str, Any]:
     """Summary of the relative differences of one metric: counts, moments, quantiles."""
     y = d_all[usable]
@@ -691,7 +647,7 @@ def eps_scan(
             r = at_eps
         out["log10_bf01"].append(jsonable(r.get("log10_bf01")))
         out["mc_decision"].append(r.get("decision"))
-        out["pe_decision"].append(pe_decision_at(hdi, e) if hdi else None)
+        out["pe_decision"].append(rope_decision(hdi, e) if hdi else None)
     return out
 
 

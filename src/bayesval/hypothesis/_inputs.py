@@ -42,3 +42,13 @@ def as_eps(eps, source: str = "argument") -> float:
     if not (0.0 < v < 1.0):
         raise ParameterError("eps", eps, "must lie in (0, 1): θ_l has the prior U(0, 1)", source)
     return v
+
+def check_probability(name: str, value: float, source: str = "argument") -> float:
+    """``value`` as a float in the open interval (0, 1), else ParameterError naming ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a number in (0, 1)", source) from None
+    if not (0.0 < v < 1.0):
+        raise ParameterError(name, value, "must lie in the open interval (0, 1)", source)
+    return v

@@ -11,24 +11,18 @@ import math
 from scipy import special
 
 from bayesval.errors import ParameterError
+from bayesval.hypothesis._inputs import check_probability
+from bayesval.hypothesis.decisions import DEFAULT_THRESHOLD, decide
+
+__all__ = ["DEFAULT_THRESHOLD", "bf01_float", "category", "check_probability", "confidence", "decide",
+           "log10_posterior_odds"]
 
 #: Table 2.1: lower bounds of B01 for each strength of evidence for H0; mirrored (1/B01) for H1.
 CATEGORIES: tuple[tuple[float, str], ...] = ((100.0, "extreme"), (30.0, "very strong"), (10.0, "strong"),
                                              (3.0, "moderate"), (1.0, "anecdotal"))
 
-#: κ at or above which the abstract model is valid (§4.5: "at least strong", κ ≥ ~90 %).
-DEFAULT_THRESHOLD = 0.90
 
 
-def check_probability(name: str, value: float, source: str = "argument") -> float:
-    """``value`` as a float in the open interval (0, 1), else ParameterError naming ``name``."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, "must be a number in (0, 1)", source) from None
-    if not (0.0 < v < 1.0):
-        raise ParameterError(name, value, "must lie in the open interval (0, 1)", source)
-    return v
 
 
 def confidence(log10_bf01: float, prior_h0: float = 0.5) -> float:
@@ -57,14 +51,6 @@ def category(log10_bf01: float) -> str:
     return f"{name} evidence for {favours}"
 
 
-def decide(kappa: float, threshold: float = DEFAULT_THRESHOLD) -> str:
-    """``valid`` iff κ ≥ threshold (§4.5); ``invalid`` iff 1 − κ ≥ threshold; else ``inconclusive``."""
-    threshold = check_probability("threshold", threshold)
-    if kappa >= threshold:
-        return "valid"
-    if 1.0 - kappa >= threshold:
-        return "invalid"
-    return "inconclusive"
 
 
 def bf01_float(log10_bf01: float) -> float | None:

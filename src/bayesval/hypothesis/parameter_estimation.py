@@ -29,8 +29,9 @@ import numpy as np
 
 from bayesval.errors import ParameterError
 from bayesval.hypothesis import diagnostics as diag
-from bayesval.hypothesis._inputs import as_data, as_eps, as_family
-from bayesval.hypothesis.evidence import check_probability
+from bayesval.hypothesis._inputs import as_data, as_eps, as_family, check_probability
+from bayesval.hypothesis.decisions import rope_decision
+from bayesval.hypothesis.hdi import hdi_mcse, hdi_of_draws
 from bayesval.hypothesis.marginal import (
     MAX_QUADRATURE_NUISANCE,
     joint_draws,
@@ -42,46 +43,6 @@ from bayesval.hypothesis.sampling import THETA, likelihood_bounded_at, sample_nu
 from bayesval.likelihood.base import Family, Parameterisation
 
 Method = Literal["auto", "quadrature", "nuts"]
-
-
-def hdi_of_draws(draws: np.ndarray, hdi_prob: float) -> tuple[float, float]:
-    """Shortest interval holding ``hdi_prob`` of the draws (the same as ``arviz.hdi``)."""
-    x = np.sort(np.asarray(draws, dtype=float).ravel())
-    n = x.size
-    k = int(np.floor(hdi_prob * n))
-    widths = x[k:] - x[: n - k]
-    i = int(np.argmin(widths))
-    return float(x[i]), float(x[i + k])
-
-
-def hdi_mcse(draws: np.ndarray, hdi_prob: float, n_batches_per_chain: int = 2) -> tuple[float, float]:
-    """Monte Carlo standard error of the HDI bounds by batch means over contiguous batches within
-    each chain (draws shaped (chain, draw)).
-
-    The endpoints of a shortest interval converge at the rate n^(−1/3) (Kim & Pollard 1990, the
-    "shorth"), not n^(−1/2): the full-sample standard error is the sd of the B batch HDIs times
-    B^(−1/3). Checked against the spread of independent replicates in the tests (slightly
-    conservative for skewed posteriors)."""
-    x = np.asarray(draws, dtype=float)
-    if x.ndim == 1:
-        x = x[None, :]
-    size = x.shape[1] // n_batches_per_chain
-    if size < 50:
-        return float("nan"), float("nan")
-    bounds = np.array([hdi_of_draws(x[c, b * size:(b + 1) * size], hdi_prob)
-                       for c in range(x.shape[0]) for b in range(n_batches_per_chain)])
-    se = bounds.std(axis=0, ddof=1) / bounds.shape[0] ** (1.0 / 3.0)
-    return float(se[0]), float(se[1])
-
-
-def rope_decision(hdi: tuple[float, float], eps: float) -> str:
-    """Fig. 2.4: HDI inside [0, ε] → valid; wholly above ε → invalid; overlapping → inconclusive."""
-    lo, hi = hdi
-    if hi <= eps:
-        return "valid"
-    if lo > eps:
-        return "invalid"
-    return "inconclusive"
 
 
 def parameter_estimation(y, family: Family | str, eps: float, hdi_prob: float = 0.95, *,
@@ -101,7 +62,6 @@ def parameter_estimation(y, family: Family | str, eps: float, hdi_prob: float = 
     draws, tune, chains, random_seed : sampler settings; for quadrature ``chains × draws`` joint
         draws are kept in the InferenceData (``tune`` is unused) and ``random_seed`` seeds them.
     """
-    import arviz as az
 
     fam = as_family(family)
     y = as_data(y, source)
@@ -134,7 +94,7 @@ def parameter_estimation(y, family: Family | str, eps: float, hdi_prob: float = 
         idata, d = sample_nuts(fam, y, constants, priors, parameterisation=parameterisation, draws=draws,
                                tune=tune, chains=chains, random_seed=random_seed)
         theta = idata.posterior[THETA].values
-        hdi = tuple(float(v) for v in az.hdi(theta.ravel(), hdi_prob=hdi_prob))
+        hdi = hdi_of_draws(theta, hdi_prob)
         mcse = hdi_mcse(theta, hdi_prob)
         p_h0 = float(np.mean(theta <= eps))
         post_mean = float(theta.mean())

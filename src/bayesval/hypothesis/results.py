@@ -2,25 +2,10 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-
-def _clean(value: Any) -> Any:
-    """Recursively convert to JSON types; non-finite floats become None."""
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
-        try:
-            value = value.item()
-        except (ValueError, AttributeError):
-            pass
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+from bayesval.serialize import jsonable
 
 
 @dataclass
@@ -40,7 +25,7 @@ class Diagnostics:
     messages: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return _clean(asdict(self))
+        return jsonable(asdict(self))
 
 
 @dataclass
@@ -61,7 +46,7 @@ class ParameterEstimationResult:
     idata: Any = field(default=None, repr=False)  # arviz.InferenceData (posterior draws)
 
     def to_dict(self) -> dict:
-        return _clean({"family": self.family, "eps": self.eps, "hdi": list(self.hdi),
+        return jsonable({"family": self.family, "eps": self.eps, "hdi": list(self.hdi),
                        "hdi_prob": self.hdi_prob, "hdi_mcse": list(self.hdi_mcse), "p_h0": self.p_h0,
                        "posterior_mean": self.posterior_mean, "decision": self.decision,
                        "method": self.method, "diagnostics": self.diagnostics.to_dict(),
@@ -91,7 +76,7 @@ class ModelComparisonResult:
     idata: Any = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
-        return _clean({"family": self.family, "eps": self.eps, "method": self.method,
+        return jsonable({"family": self.family, "eps": self.eps, "method": self.method,
                        "log10_bf01": self.log10_bf01, "log10_bf01_error": self.log10_bf01_error,
                        "bf01": self.bf01, "bf01_bound": self.bf01_bound, "confidence": self.confidence,
                        "category": self.category, "decision": self.decision, "prior_h0": self.prior_h0,
@@ -113,4 +98,4 @@ class PPCResult:
     note: str = ""
 
     def to_dict(self) -> dict:
-        return _clean(asdict(self))
+        return jsonable(asdict(self))
