@@ -18,10 +18,31 @@ import xarray as xr
 from scipy import stats
 
 from bayesval.errors import ParameterError
+from bayesval.hypothesis.decisions import rope_decision
+from bayesval.hypothesis.results import (
+    Diagnostics,
+    ModelComparisonResult,
+    ParameterEstimationResult,
+    PPCResult,
+)
 from bayesval.report import figures, tables
 from bayesval.report.html import write_report
-from bayesval.report.results_json import build_results, load_results, validate_results, write_results
-from bayesval.study import MetricAnalysis, StudyResult, StudyView, decide, jsonable
+from bayesval.serialize import jsonable
+from bayesval.study.analyse import campaign_d
+from bayesval.study.decide import decide_test_case
+from bayesval.study.records import (
+    DataSummary,
+    EpsScan,
+    FigureData,
+    LikelihoodChoice,
+    MetricRecord,
+    Note,
+    RejectedFamily,
+    StudyInfo,
+    StudyResult,
+    TestCaseRecord,
+)
+from bayesval.study.results_json import document, load_results, validate_results, write_results
 
 CHROMIUM = Path("/usr/bin/chromium")
 METRICS = {"peak_yaw_rate_tractor": 0.06, "rearward_amplification": 0.03}
@@ -48,10 +69,11 @@ def _campaign(n: int = 80, seed: int = 1) -> xr.Dataset:
     )
 
 
-def _view() -> StudyView:
-    from bayesval.vehicles.params import AbstractParams
+def _info() -> StudyInfo:
+    from bayesval.vehicles.params import UNITS, AbstractParams
 
-    return StudyView(
+    params = AbstractParams().as_dict()
+    return StudyInfo(
         name="synthetic",
         seed=7,
         samples=80,
@@ -60,142 +82,88 @@ def _view() -> StudyView:
         metrics=dict(METRICS),
         metric_labels={"peak_yaw_rate_tractor": "peak tractor yaw rate"},
         uncertain={"payload_fraction": {"distribution": "uniform", "args": [], "loc": 0.0, "scale": 1.0}},
-        abstract_params=AbstractParams().as_dict(),
+        abstract_params=params,
+        abstract_param_units={k: UNITS[k] for k in params},
         manoeuvre={"name": "ninety-degree-turn"},
         config={"name": "synthetic", "seed": 7},
         source="synthetic.toml",
     )
 
 
-class _Norm:
-    """Minimal stand-in family for the pdf overlay (scipy's norm with fitted loc/scale)."""
-
-    location = "mu"
-
-    def frozen(self, params):
-        return stats.norm(**params)
-
-
-def _analysis(
-    tc: str, key: str, d: np.ndarray, usable: np.ndarray, p: np.ndarray, eps: float, biased: bool
-) -> MetricAnalysis:
-    from bayesval.study import data_summary
-
+def _record(tc: str, key: str, label: str, d: np.ndarray, usable: np.ndarray, p: np.ndarray, eps: float,
+            biased: bool) -> MetricRecord:
     y = d[usable]
     rng = np.random.default_rng(0)
     # the posterior of a normal mean with known sd: a closed form, so the numbers here are honest
     se = y.std(ddof=1) / np.sqrt(y.size)
     theta = y.mean() + se * rng.standard_normal(2000)
-    hdi = [float(y.mean() - 1.96 * se), float(y.mean() + 1.96 * se)]
+    hdi = (float(y.mean() - 1.96 * se), float(y.mean() + 1.96 * se))
     p_h0 = float(stats.norm.cdf((eps - y.mean()) / se))
     log10_bf01 = float(
         np.log10(max(p_h0, 1e-300)) - np.log10(max(1 - p_h0, 1e-300)) + np.log10((1 - eps) / eps)
     )
-    pe = {
-        "hdi": hdi,
-        "hdi_prob": 0.95,
-        "p_h0": p_h0,
-        "decision": "valid" if hdi[1] <= eps else ("invalid" if hdi[0] > eps else "inconclusive"),
-        "diagnostics": {"rhat": 1.0},
-    }
-    mc = {
-        "log10_bf01": log10_bf01,
-        "log10_bf01_error": 0.01,
-        "bf01": None if abs(log10_bf01) > 300 else 10**log10_bf01,
-        "confidence": p_h0,
-        "category": "extreme",
-        "method": "quadrature",
-        "decision": "valid" if log10_bf01 > 0 else "invalid",
-    }
-    ppc = {"p_values": {"mean": 0.5, "sd": 0.02 if biased else 0.4}, "biased": biased}
-    ranking = [
-        {
-            "family": "norm",
-            "sse": 1.0,
-            "aic": -100.0,
-            "bic": -95.0,
-            "ks": 0.03,
-            "params": {"loc": float(y.mean()), "scale": float(y.std())},
-            "skipped": None,
-        },
-        {
-            "family": "pareto",
-            "sse": None,
-            "aic": None,
-            "bic": None,
-            "ks": None,
-            "params": {},
-            "skipped": "support excludes the data",
-        },
-    ]
-    lik = {
-        "family": "norm",
-        "params": ranking[0]["params"],
-        "location": "mu",
-        "ranked_by": "sse",
-        "ranking": ranking,
-        "warnings": ["near tie with skewnorm (ΔAIC 1.2)"],
-    }
-    eps_grid = [eps * f for f in (0.5, 1.0, 2.0)]
-    scan = {
-        "eps": eps_grid,
-        "log10_bf01": [log10_bf01 - 1, log10_bf01, log10_bf01 + 1],
-        "mc_decision": ["invalid", mc["decision"], "valid"],
-        "pe_decision": ["invalid", pe["decision"], "valid"],
-    }
-    included = not biased
-    ma = MetricAnalysis(
-        tc,
-        key,
-        eps,
-        data_summary(d, usable),
-        lik,
-        pe,
-        mc,
-        ppc,
-        included,
-        None if included else "excluded from the decision: biased statistical model (§5.3.2.2)",
-        ["1 samples with non-finite d (diverged runs) are not used"] if (~usable).any() else [],
-        eps_scan=scan,
-        d=y,
-        covariates={"payload_fraction": p[usable]},
-        objects={"family": _Norm()},
+    pe = ParameterEstimationResult(
+        family="norm", eps=eps, hdi=hdi, hdi_prob=0.95, hdi_mcse=(0.0, 0.0), p_h0=p_h0,
+        decision=rope_decision(hdi, eps), method="quadrature", diagnostics=Diagnostics("quadrature"),
+        posterior_mean=float(y.mean()))
+    mc = ModelComparisonResult(
+        family="norm", eps=eps, method="default", log10_bf01=log10_bf01, log10_bf01_error=0.01,
+        bf01=None if abs(log10_bf01) > 300 else 10**log10_bf01, bf01_bound=None, confidence=p_h0,
+        category="extreme", decision="valid" if log10_bf01 > 0 else "invalid", prior_h0=0.5, threshold=0.9,
+        diagnostics=Diagnostics("quadrature"))
+    ppc = PPCResult(p_values={"mean": 0.02 if biased else 0.5, "sd": 0.4}, observed={"mean": float(y.mean())},
+                    band=(0.1, 0.9), biased=biased, excluded_from_decision=biased, n_draws=20)
+    params = {"loc": float(y.mean()), "scale": float(y.std())}
+    ranking = (
+        {"family": "norm", "sse": 1.0, "aic": -100.0, "bic": -95.0, "ks": 0.03, "params": params,
+         "skipped": None},
+        {"family": "pareto", "sse": None, "aic": None, "bic": None, "ks": None, "params": {},
+         "skipped": "support excludes the data"},
     )
-    ma.objects["pe"] = type("PE", (), {"theta_draws": theta})()
-    ma.objects["ppc"] = type("PPC", (), {"y_rep": rng.normal(y.mean(), y.std(), size=(20, y.size))})()
-    return ma
+    lik = LikelihoodChoice(family="norm", params=params, location="mu", location_doc="θ_l = μ",
+                           ranked_by="sse", selected_by="rank", rejected=(), ranking=ranking,
+                           notes=("near tie with skewnorm (ΔAIC 1.2)",))
+    grid = tuple(eps * f for f in (0.5, 1.0, 2.0))
+    scan = EpsScan(eps=grid, log10_bf01=(log10_bf01 - 1, log10_bf01, log10_bf01 + 1),
+                   mc_decision=("invalid", mc.decision, "valid"),
+                   pe_decision=("invalid", pe.decision, "valid"))
+    x = np.linspace(y.min(), y.max(), 50)
+    figs = FigureData(theta=theta, predictive=rng.normal(y.mean(), y.std(), size=(20, y.size)),
+                      density_x=x, density=stats.norm(**params).pdf(x))
+    diverged = Note("1 samples with non-finite d (diverged runs) are not used", "data")
+    notes = [diverged] if (~usable).any() else []
+    return MetricRecord(
+        tc, key, label, eps, DataSummary.of(d, usable), likelihood=lik, parameter_estimation=pe,
+        model_comparison=mc, ppc=ppc, included=not biased,
+        exclusion_reason="excluded from the decision: biased statistical model (§5.3.2.2)" if biased
+        else None,
+        notes=notes, eps_scan=scan, d=y, covariates={"payload_fraction": p[usable]}, figures=figs)
 
 
 @pytest.fixture(scope="module")
 def synthetic(tmp_path_factory) -> StudyResult:
-    from bayesval.study import campaign_d
-
     out = tmp_path_factory.mktemp("synthetic")
     ds = _campaign()
-    view = _view()
-    analyses = {}
+    info = _info()
+    cases = {}
     for tc in ("TC1", "TC2"):
-        analyses[tc] = {}
+        metrics = {}
         for key, eps in METRICS.items():
             d, usable, _ = campaign_d(ds, tc, key)
-            p = ds["payload_fraction"].values
-            analyses[tc][key] = _analysis(
-                tc, key, d, usable, p, eps, biased=(tc == "TC2" and key == "rearward_amplification")
-            )
+            biased = tc == "TC2" and key == "rearward_amplification"
+            metrics[key] = _record(tc, key, info.label(key), d, usable, ds["payload_fraction"].values, eps,
+                                   biased)
+        cases[tc] = TestCaseRecord(tc, info.test_case_descriptions[tc], info.test_cases[tc], metrics)
+        decide_test_case(cases[tc])
     res = StudyResult(
-        study=view,
-        out_dir=out,
-        campaign=ds,
-        analyses=analyses,
-        decisions=decide(analyses),
+        info=info,
+        test_cases=cases,
         timings={"campaign": 1.0, "analysis": 2.0},
         options={"rank_by": "sse", "hdi_prob": 0.95, "prior_h0": 0.5, "exclude_biased": True},
-        metadata={
-            "versions": {"bayesval": "0", "python": "3"},
-            "seed": 7,
-            "config_hash": view.config_hash,
-            "samples": 80,
-        },
+        metadata={"versions": {"bayesval": "0", "python": "3"}, "seed": 7, "config_hash": info.config_hash,
+                  "samples": 80},
+        samples={"payload_fraction": ds["payload_fraction"].values},
+        out_dir=out,
     )
     res.results_path = out / "results.json"
     write_results(res, res.results_path)
@@ -219,11 +187,11 @@ def test_results_json_validates_and_names_exclusions(synthetic):
 
 
 def test_schema_rejects_a_bad_decision_naming_the_path(synthetic):
-    doc = build_results(synthetic)
+    doc = document(synthetic)
     doc["test_cases"]["TC1"]["decision"]["model_comparison"] = "maybe"
     with pytest.raises(ParameterError, match="test_cases/TC1/decision/model_comparison"):
         validate_results(doc)
-    doc = build_results(synthetic)
+    doc = document(synthetic)
     del doc["test_cases"]["TC1"]["metrics"]["rearward_amplification"]["ppc"]
     with pytest.raises(ParameterError, match="ppc"):
         validate_results(doc)
@@ -238,12 +206,11 @@ def test_jsonable_turns_non_finite_into_null():
 
 
 def test_tables_show_final_decision_and_warnings(synthetic):
-    doc = json.loads(synthetic.results_path.read_text())
-    pe = tables.pe_decision_table(doc, "TC2")
+    pe = tables.pe_decision_table(synthetic.test_cases["TC2"])
     assert pe.rows[-1][0] == "Final decision" and pe.rows[-1][4] == "Rejected"
     ra = [i for i, r in enumerate(pe.rows) if r[0] == "rearward_amplification"][0]
     assert any("biased" in n for n in pe.notes[ra])
-    html = tables.to_html(tables.mc_decision_table(doc, "TC1"))
+    html = tables.to_html(tables.mc_decision_table(synthetic.test_cases["TC1"]))
     assert 'class="ok"' in html and "log10 B01" in html
 
 
@@ -341,11 +308,10 @@ def test_binned_kde_matches_the_exact_gaussian_kde():
 
 def test_ranking_table_marks_the_chosen_and_the_passed_over_families():
     row = {"sse": 1.0, "aic": 1.0, "bic": 1.0, "ks": 0.1}
-    lik = {
-        "family": "norm",
-        "rejected": [{"family": "uniform", "reason": "posterior predictive check p(mean) = 1.00"}],
-        "ranking": [{"family": "uniform", **row}, {"family": "norm", **row}, {"family": "t", **row}],
-    }
-    doc = {"test_cases": {"TC1": {"metrics": {"m": {"likelihood": lik}}}}, "study": {"metrics": {}}}
-    names = [r[0] for r in tables.ranking_table(doc, "TC1", "m").rows]
+    lik = LikelihoodChoice(
+        family="norm", params={}, location="mu", location_doc="", ranked_by="sse", selected_by="ppc",
+        rejected=(RejectedFamily("uniform", "posterior predictive check p(mean) = 1.00"),),
+        ranking=({"family": "uniform", **row}, {"family": "norm", **row}, {"family": "t", **row}), notes=())
+    m = MetricRecord("TC1", "m", "m", 0.06, DataSummary.of(np.ones(3), np.ones(3, bool)), likelihood=lik)
+    names = [r[0] for r in tables.ranking_table(TestCaseRecord("TC1", "", {}, {"m": m}), "m").rows]
     assert names == ["uniform (passed over: PPC)", "norm (chosen)", "t"]

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from bayesval.report.results_json import load_results
-from bayesval.study import final_decision, rope_decision
+from bayesval.hypothesis.decisions import final_decision, rope_decision
+from bayesval.study import load_results
 
 pytestmark = pytest.mark.slow
 N = 60

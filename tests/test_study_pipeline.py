@@ -7,17 +7,11 @@ import pytest
 import xarray as xr
 
 from bayesval.errors import ParameterError
-from bayesval.study import (
-    AnalysisOptions,
-    MetricAnalysis,
-    analyse_campaign,
-    campaign_d,
-    data_summary,
-    decide,
-    final_decision,
-    rope_decision,
-    study_view,
-)
+from bayesval.hypothesis.decisions import final_decision, rope_decision
+from bayesval.study import AnalysisOptions, StudyInfo, analyse_campaign, analyse_metric, campaign_d
+from bayesval.study.decide import decide_test_case
+from bayesval.study.records import DataSummary, MetricRecord, TestCaseRecord
+from bayesval.study.select import MIN_PPC_EFFECTIVE_DRAWS
 
 
 @pytest.mark.parametrize(
@@ -66,54 +60,62 @@ def _ds() -> xr.Dataset:
     )
 
 
+def _info(study, **changes) -> StudyInfo:
+    """The thesis study's info with one test case TC1 and the given changes."""
+    info = StudyInfo.from_study(study)
+    return StudyInfo(**{**info.__dict__, "test_cases": {"TC1": {}}, **changes})
+
+
 def test_campaign_d_excludes_non_finite_and_keeps_d_above_one():
     d, usable, notes = campaign_d(_ds(), "TC1", "m")
     assert usable.tolist() == [True, False, True, True]
     assert any("non-finite" in n for n in notes) and any("d > 1" in n for n in notes)
-    s = data_summary(d, usable)
-    assert s["n"] == 3 and s["n_excluded"] == 1 and s["n_above_one"] == 1
-    assert s["max"] == 1.5 and s["mean"] == pytest.approx((0.01 + 1.5 + 0.02) / 3)
+    s = DataSummary.of(d, usable)
+    assert s.n == 3 and s.n_excluded == 1 and s.n_above_one == 1
+    assert s.max == 1.5 and s.mean == pytest.approx((0.01 + 1.5 + 0.02) / 3)
 
 
 def test_metric_with_too_few_samples_is_excluded_and_leaves_the_case_inconclusive(tmp_path):
     from bayesval.campaign import load_study
 
-    view = study_view(load_study())
-    view = type(view)(**{**view.__dict__, "metrics": {"m": 0.06}, "test_cases": {"TC1": {}}})
-    analyses, decisions = analyse_campaign(_ds(), view, tmp_path, options=AnalysisOptions(min_samples=10))
-    ma = analyses["TC1"]["m"]
-    assert not ma.included_in_decision and "only 3 usable samples" in ma.exclusion_reason
-    assert decisions["TC1"] == {"parameter_estimation": "inconclusive", "model_comparison": "inconclusive"}
+    info = _info(load_study(), metrics={"m": 0.06})
+    cases = analyse_campaign(_ds(), info, tmp_path, options=AnalysisOptions(min_samples=10))
+    m = cases["TC1"].metrics["m"]
+    assert not m.included and "only 3 usable samples" in m.exclusion_reason
+    assert set(cases["TC1"].decision.values()) == {"inconclusive"}
 
 
 def test_campaign_metric_without_eps_is_an_error(tmp_path):
     from bayesval.campaign import load_study
 
-    view = study_view(load_study())
-    view = type(view)(**{**view.__dict__, "test_cases": {"TC1": {}}})
     with pytest.raises(ParameterError, match="eps"):
-        analyse_campaign(_ds(), view, tmp_path)
+        analyse_campaign(_ds(), _info(load_study()), tmp_path)
 
 
 def test_decide_ignores_excluded_metrics():
-    def ma(pe, mc, included):
-        return MetricAnalysis(
-            "TC1", "m", 0.06, {}, {}, {"decision": pe}, {"decision": mc}, {}, included, None
-        )
+    from types import SimpleNamespace
 
-    analyses = {"TC1": {"a": ma("valid", "valid", True), "b": ma("invalid", "invalid", False)}}
-    assert decide(analyses)["TC1"] == {"parameter_estimation": "accepted", "model_comparison": "accepted"}
+    def record(key, decision, included):
+        summary = DataSummary.of(np.ones(3), np.ones(3, bool))
+        m = MetricRecord("TC1", key, key, 0.06, summary, included=included)
+        m.parameter_estimation = m.model_comparison = SimpleNamespace(decision=decision)
+        return m
+
+    metrics = {"a": record("a", "valid", True), "b": record("b", "invalid", False)}
+    case = TestCaseRecord("TC1", "", {}, metrics)
+    decide_test_case(case)
+    assert case.decision == {"parameter_estimation": "accepted", "model_comparison": "accepted"}
 
 
 def test_study_view_of_the_thesis_study():
     from bayesval.campaign import load_study
 
-    v = study_view(load_study())
+    v = StudyInfo.from_study(load_study())
     assert list(v.test_cases) == ["TC1", "TC2", "TC3"]
     assert v.test_cases["TC2"] == {"Ccy11": 10.64} and v.test_cases["TC3"] == {"Ccy11": 2.66}
     assert list(v.metrics.values()) == [0.06, 0.06, 0.03, 0.06, 0.03, 0.03, 0.08, 0.06]  # Table 5.4
     assert v.abstract_params["Izz2"] == 82661.0 and v.samples == 1000
-    assert len(v.config_hash) == 64 and v.config_hash == study_view(load_study()).config_hash
+    assert len(v.config_hash) == 64 and v.config_hash == StudyInfo.from_study(load_study()).config_hash
 
 
 # ----- likelihood selection (beyond the thesis: the PPC guards the choice) ----------------------
@@ -125,45 +127,45 @@ def _uniform_looking() -> np.ndarray:
 
 
 def test_ppc_selection_passes_over_a_family_whose_ppc_fails():
-    from bayesval.study import analyse_metric
-
     opts = AnalysisOptions(families=("uniform", "norm", "truncnorm"), eps_scan=False)
     res = analyse_metric(_uniform_looking(), 0.06, opts, rng_seed=1)
-    lik = res["likelihood"]
-    assert [r["family"] for r in lik["ranking"]][0] == "uniform"
-    assert lik["family"] != "uniform" and lik["selected_by"] == "ppc"
-    assert [r["family"] for r in lik["rejected"]] == ["uniform"]
-    assert lik["rejected"][0]["p_values"]["mean"] in (0.0, 1.0)
-    assert 0.1 <= res["ppc"]["p_values"]["mean"] <= 0.9
-    assert any("passed over: uniform" in w for w in lik["warnings"])
+    lik = res.likelihood
+    assert [r["family"] for r in lik.ranking][0] == "uniform"
+    assert lik.family != "uniform" and lik.selected_by == "ppc"
+    assert [r.family for r in lik.rejected] == ["uniform"]
+    assert lik.rejected[0].p_values["mean"] in (0.0, 1.0)
+    assert 0.1 <= res.ppc.p_values["mean"] <= 0.9
+    assert any("passed over: uniform" in w for w in lik.notes)
     # the chosen family's fitted parameters, not the best-ranked family's
-    chosen_row = next(r for r in lik["ranking"] if r["family"] == lik["family"])
-    assert lik["params"] == chosen_row["params"]
+    chosen_row = next(r for r in lik.ranking if r["family"] == lik.family)
+    assert lik.params == chosen_row["params"]
 
 
 def test_rank_selection_keeps_the_best_by_sse_as_the_thesis():
-    from bayesval.study import analyse_metric
-
     opts = AnalysisOptions(families=("uniform", "norm", "truncnorm"), eps_scan=False, select="rank")
     res = analyse_metric(_uniform_looking(), 0.06, opts, rng_seed=1)
-    assert res["likelihood"]["family"] == "uniform" and res["likelihood"]["selected_by"] == "rank"
-    assert not 0.1 <= res["ppc"]["p_values"]["mean"] <= 0.9       # ... and the PPC then flags it
+    assert res.likelihood.family == "uniform" and res.likelihood.selected_by == "rank"
+    assert not 0.1 <= res.ppc.p_values["mean"] <= 0.9       # ... and the PPC then flags it
 
 
 def test_when_no_candidate_passes_the_best_by_sse_is_kept():
-    from bayesval.study import analyse_metric
-
     opts = AnalysisOptions(families=("uniform", "norm"), eps_scan=False, max_candidates=1)
-    res = analyse_metric(_uniform_looking(), 0.06, opts, rng_seed=1)
-    lik = res["likelihood"]
-    assert lik["family"] == "uniform" and lik["selected_by"] == "rank"
-    assert any("none of the 1 best-ranked families passes" in w for w in lik["warnings"])
+    lik = analyse_metric(_uniform_looking(), 0.06, opts, rng_seed=1).likelihood
+    assert lik.family == "uniform" and lik.selected_by == "rank"
+    assert any("none of the 1 best-ranked families passes" in w for w in lik.notes)
 
 
-@pytest.mark.parametrize("field, value", [("select", "best"), ("max_candidates", 0)])
-def test_bad_selection_options_name_the_field(field, value):
-    with pytest.raises(ParameterError, match=field):
-        AnalysisOptions(**{field: value})
+@pytest.mark.parametrize("field, value", [
+    ("select", "best"), ("max_candidates", 0), ("rank_by", "foo"), ("hdi_prob", 1.5), ("hdi_prob", 0.0),
+    ("prior_h0", float("nan")), ("families", ("beta", "nosuch")), ("mc_method", "exact"),
+    ("bias_statistics", ("mean", "kurtosis")), ("min_samples", 1), ("draws", 0), ("exclude_biased", "yes"),
+    ("max_candidates", 2.5), ("n_predictive", -1),
+])
+def test_bad_analysis_options_are_refused_at_construction_naming_field_and_value(field, value):
+    with pytest.raises(ParameterError, match=field) as err:
+        AnalysisOptions(**{field: value}, source="study.toml")
+    assert repr(value) in str(err.value) or str(value) in str(err.value)
+    assert "study.toml" in str(err.value)
 
 
 # ----- parallel analysis -------------------------------------------------------------------
@@ -178,14 +180,15 @@ def test_analyses_in_worker_processes_equal_the_in_process_ones(tmp_path):
         {"d": (("sample", "test_case", "metric"), d), "payload_fraction": ("sample", rng.random(n))},
         coords={"sample": np.arange(n), "test_case": ["TC1"], "metric": ["a", "b"]},
     )
-    view = study_view(load_study())
-    view = type(view)(**{**view.__dict__, "metrics": {"a": 0.05, "b": 0.03}, "test_cases": {"TC1": {}}})
+    from bayesval.study.results_json import metric_document
+
+    info = _info(load_study(), metrics={"a": 0.05, "b": 0.03})
     opts = AnalysisOptions(families=("beta", "truncnorm", "uniform", "norm"))
-    serial, dec_s = analyse_campaign(ds, view, tmp_path / "serial", options=opts, workers=0)
-    pooled, dec_p = analyse_campaign(ds, view, tmp_path / "pooled", options=opts, workers=2)
-    assert dec_s == dec_p
+    serial = analyse_campaign(ds, info, tmp_path / "serial", options=opts, workers=0)
+    pooled = analyse_campaign(ds, info, tmp_path / "pooled", options=opts, workers=2)
+    assert serial["TC1"].decision == pooled["TC1"].decision
     for m in ("a", "b"):
-        a, b = serial["TC1"][m].to_dict(), pooled["TC1"][m].to_dict()
+        a, b = (metric_document(c["TC1"].metrics[m]) for c in (serial, pooled))
         for doc in (a, b):  # wall times differ, nothing else may
             doc.pop("seconds")
             for row in doc["likelihood"]["ranking"]:
@@ -230,7 +233,6 @@ def test_unknown_likelihood_selection_is_a_clear_cli_error(tmp_path):
 
 def test_a_ppc_on_too_few_effective_draws_does_not_count(monkeypatch):
     import bayesval.hypothesis as hyp
-    from bayesval.study import MIN_PPC_EFFECTIVE_DRAWS, analyse_metric
 
     real = hyp.parameter_estimation
 
@@ -244,8 +246,8 @@ def test_a_ppc_on_too_few_effective_draws_does_not_count(monkeypatch):
     y = np.random.default_rng(2).uniform(0.01, 0.05, 300)    # uniform data: its PPC of the mean passes
     opts = AnalysisOptions(families=("uniform", "norm"), eps_scan=False)
     assert 0.1 <= analyse_metric(y, 0.06, AnalysisOptions(families=("uniform",), eps_scan=False),
-                                 rng_seed=1)["ppc"]["p_values"]["mean"] <= 0.9
-    lik = analyse_metric(y, 0.06, opts, rng_seed=1)["likelihood"]
-    assert lik["family"] == "norm"
-    assert lik["rejected"][0]["family"] == "uniform"
-    assert f"5 effective posterior draws (< {MIN_PPC_EFFECTIVE_DRAWS})" in lik["rejected"][0]["reason"]
+                                 rng_seed=1).ppc.p_values["mean"] <= 0.9
+    lik = analyse_metric(y, 0.06, opts, rng_seed=1).likelihood
+    assert lik.family == "norm"
+    assert lik.rejected[0].family == "uniform"
+    assert f"5 effective posterior draws (< {MIN_PPC_EFFECTIVE_DRAWS})" in lik.rejected[0].reason

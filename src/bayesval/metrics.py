@@ -63,6 +63,21 @@ UNITS: dict[str, str] = {
 }
 
 
+#: thesis symbol and name of each metric (§3.3, Table 5.4), as the report and the terminal show it.
+LABELS: dict[str, str] = {
+    "peak_yaw_rate_tractor": "M_p,ψ̇1 peak tractor yaw rate",
+    "peak_yaw_rate_trailer": "M_p,ψ̇2 peak semitrailer yaw rate",
+    "peak_lat_acc_tractor": "M_p,ay1 peak tractor lateral acc.",
+    "peak_lat_acc_trailer": "M_p,ay2 peak semitrailer lateral acc.",
+    "rearward_amplification": "RWA_ay rearward amplification",
+    "rise_time_lat_acc_tractor": "t_r,ay1 rise time tractor lateral acc.",
+    "rise_time_lat_acc_trailer": "t_r,ay2 rise time semitrailer lateral acc.",
+    "peak_low_speed_offtracking": "M_p,LSOT peak low-speed off-tracking",
+    **{f"peak_time_{s}": f"peak time of {s.replace('_', ' ')}" for s in SIGNALS},
+    **{f"overshoot_{s}": f"overshoot of {s.replace('_', ' ')}" for s in SIGNALS},
+    **{f"settling_time_{s}": f"settling time of {s.replace('_', ' ')}" for s in SIGNALS},
+}
+
 # ---------------------------------------------------------------------------------------------
 # building blocks on (n, n_time) arrays
 

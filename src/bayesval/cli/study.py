@@ -76,17 +76,14 @@ class RichStageProgress:
 
 def _print_results(result) -> None:
     from bayesval.report import tables
-    from bayesval.report.results_json import build_results
 
-    doc = json.loads(Path(result.results_path).read_text()) if result.results_path else build_results(result)
-    for tc in doc["test_cases"]:
-        console.print(tables.to_rich(tables.pe_decision_table(doc, tc)))
-        console.print(tables.to_rich(tables.mc_decision_table(doc, tc)))
-    console.print(tables.to_rich(tables.summary_table(doc)))
-    wall = doc["run"]["wall_seconds"]
-    stages = ", ".join(
-        f"{k} {wall[k]:.1f} s" for k in ("campaign", "analysis", "report", "total") if k in wall
-    )
+    for case in result.test_cases.values():
+        console.print(tables.to_rich(tables.pe_decision_table(case)))
+        console.print(tables.to_rich(tables.mc_decision_table(case)))
+    console.print(tables.to_rich(tables.summary_table(result)))
+    wall = result.timings
+    stages = ", ".join(f"{k} {wall[k]:.1f} s" for k in ("campaign", "analysis", "report", "total")
+                       if k in wall)
     console.print(f"[dim]wall time: {stages}[/]")
     if result.report_path:
         console.print(f"Report: [bold]{result.report_path.resolve()}[/]")

@@ -167,8 +167,8 @@ def vehicle_responses(reference, abstract, title: str) -> bytes:
 def d_histograms(items: Sequence[dict[str, Any]]) -> bytes:
     """Fig. 5.6: histogram (density) of d per metric with the chosen likelihood's fitted pdf.
 
-    Each item: ``label``, ``d`` (array), ``family`` (a Family or None), ``params`` (native MLE
-    parameters), ``family_name``.
+    Each item: ``label``, ``d`` (array), ``density_x`` and ``density`` (the fitted pdf on a grid, or
+    None), ``family_name``.
     """
     fig, axes = _grid(len(items))
     for ax, it in zip(axes, items, strict=False):
@@ -178,23 +178,10 @@ def d_histograms(items: Sequence[dict[str, Any]]) -> bytes:
             _title(ax, it["label"])
             continue
         _hist(ax, d, min(50, max(10, int(np.sqrt(d.size)))), COLOURS["data"], 0.55)
-        fam = it.get("family")
-        if fam is not None and it.get("params"):
-            lo, hi = float(d.min()), float(d.max())
-            pad = 0.05 * (hi - lo or 1.0)
-            x = np.linspace(max(lo - pad, 0.0), hi + pad, 300)
-            try:
-                with np.errstate(all="ignore"):
-                    ax.plot(
-                        x,
-                        fam.frozen(it["params"]).pdf(x),
-                        color=COLOURS["abstract"],
-                        lw=1.4,
-                        label=it.get("family_name", ""),
-                    )
-                ax.legend(fontsize=7)
-            except Exception as exc:  # a pdf that cannot be evaluated is shown, not hidden
-                ax.text(0.02, 0.9, f"pdf: {exc}", transform=ax.transAxes, fontsize=6)
+        if it.get("density") is not None:
+            ax.plot(it["density_x"], it["density"], color=COLOURS["abstract"], lw=1.4,
+                    label=it.get("family_name", ""))
+            ax.legend(fontsize=7)
         ax.set_xlabel("d", fontsize=8)
         _title(ax, it["label"], f"N = {d.size}")
     _layout(fig)

@@ -18,15 +18,11 @@ from concurrent.futures import Executor, Future
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from bayesval.parallel import InProcessExecutor
 from bayesval.report import figures, tables
 
 if TYPE_CHECKING:
-    from bayesval.study import MetricAnalysis, StudyResult
-
-N_PREDICTIVE_DRAWS = 30
+    from bayesval.study.records import StudyResult, TestCaseRecord
 
 CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:1.5em auto;
@@ -43,127 +39,27 @@ details{margin:.3em 0}summary{cursor:pointer}.grid{display:flex;flex-wrap:wrap;g
 """
 
 
-# ----- data extraction from the in-memory result ---------------------------------------------
-def _posterior_var(ma: MetricAnalysis):
-    idata = ma.idata
-    post = getattr(idata, "posterior", None) if idata is not None else None
-    if post is None:
-        return None
-    fam = ma.objects.get("family")
-    for name in ("theta", "theta_l", getattr(fam, "location", None)):
-        if name and name in post:
-            return post[name]
-    names = list(post.data_vars)
-    return post[names[0]] if names else None
-
-
-def theta_draws(ma: MetricAnalysis) -> np.ndarray | None:
-    """Posterior draws of θ_l of one metric (from its result object or InferenceData)."""
-    pe = ma.objects.get("pe")
-    for attr in ("theta_draws", "draws", "theta"):
-        v = getattr(pe, attr, None)
-        if isinstance(v, np.ndarray) and v.size:
-            return v.ravel()
-    var = _posterior_var(ma)
-    return None if var is None else np.asarray(var.values, dtype=float).ravel()
-
-
-def predictive_draws(ma: MetricAnalysis, n: int = N_PREDICTIVE_DRAWS) -> np.ndarray | None:
-    """Up to ``n`` posterior predictive datasets (rows) of one metric."""
-    for obj in (ma.objects.get("ppc"), ma.objects.get("pe")):
-        for attr in ("y_rep", "predictive", "draws_predictive"):
-            v = getattr(obj, attr, None)
-            if isinstance(v, np.ndarray) and v.ndim >= 2:
-                return v.reshape(-1, v.shape[-1])[:n]
-    idata = ma.idata
-    pp = getattr(idata, "posterior_predictive", None) if idata is not None else None
-    if pp is not None and list(pp.data_vars):
-        v = np.asarray(pp[list(pp.data_vars)[0]].values, dtype=float)
-        return v.reshape(-1, v.shape[-1])[:n]
-    return None
-
-
-def zero_payload_runs(result: StudyResult) -> dict[str, Any]:
-    """Nominal-run (zero-payload) time series: ``{"reference": ds, "<TC>": ds, ...}``.
-
-    Read from the campaign's stored nominal run; if it is not there (e.g. a campaign that kept no
-    time series), re-simulated here — one reference run and one abstract run per test case.
-    """
-    from bayesval.campaign import load_timeseries
-
-    out_dir = result.out_dir / "campaign"
-    runs: dict[str, Any] = {}
-    try:
-        runs["reference"] = load_timeseries(out_dir, "reference", nominal=True)
-        for tc in result.analyses:
-            runs[tc] = load_timeseries(out_dir, tc, nominal=True)
-        return runs
-    except Exception:  # not stored: simulate the nominal run now (cheap: one sample)
-        runs = {}
-    study = getattr(result, "study_obj", None)
-    if study is None:
-        return {}
-    from bayesval.campaign.runner import run_nominal
-
-    res = run_nominal(study)
-    return {k: v.isel(sample=0) for k, v in res.timeseries.items()}
-
-
 # ----- figure items ---------------------------------------------------------------------------
-def _label(doc: dict, key: str) -> str:
-    return tables.metric_label(doc, key)
-
-
-def _figures_for_test_case(
-    doc: dict, tc: str, per_metric: dict[str, MetricAnalysis], prior_h0: float, covariate: str | None
-) -> dict[str, tuple[Callable[..., bytes], tuple]]:
+def _figures_for_test_case(case: TestCaseRecord, prior_h0: float,
+                           covariate: str | None) -> dict[str, tuple[Callable[..., bytes], tuple]]:
     """The figure grids of one test case as (figure function, its arguments), to be rendered."""
-    items = list(per_metric.items())
     hist, ppc, post, mi, dvx, scan = [], [], [], [], [], []
-    for key, ma in items:
-        lab = _label(doc, key)
-        lik = ma.likelihood or {}
-        hist.append(
-            {
-                "label": lab,
-                "d": ma.d,
-                "family": ma.objects.get("family"),
-                "params": lik.get("params"),
-                "family_name": lik.get("family", ""),
-            }
-        )
-        ppc.append(
-            {
-                "label": lab,
-                "d": ma.d,
-                "predictive": predictive_draws(ma) if ma.objects else None,
-                "p_values": (ma.ppc or {}).get("p_values"),
-                "biased": (ma.ppc or {}).get("biased"),
-            }
-        )
-        pe = ma.parameter_estimation or {}
-        post.append(
-            {
-                "label": lab,
-                "theta": theta_draws(ma) if ma.objects or ma.idata is not None else None,
-                "hdi": pe.get("hdi"),
-                "hdi_prob": pe.get("hdi_prob", 0.95),
-                "eps": ma.eps,
-                "decision": pe.get("decision", ""),
-            }
-        )
-        mc = ma.model_comparison or {}
-        mi.append(
-            {
-                "label": lab,
-                "log10_bf01": mc.get("log10_bf01"),
-                "error": mc.get("log10_bf01_error"),
-                "decision": mc.get("decision", ""),
-            }
-        )
+    for m in case.metrics.values():
+        f = m.figures
+        hist.append({"label": m.label, "d": m.d, "density_x": f.density_x, "density": f.density,
+                     "family_name": m.likelihood.family if m.likelihood else ""})
+        ppc.append({"label": m.label, "d": m.d, "predictive": f.predictive,
+                    "p_values": m.ppc.p_values if m.ppc else None, "biased": bool(m.ppc and m.ppc.biased)})
+        pe = m.parameter_estimation
+        post.append({"label": m.label, "theta": f.theta, "hdi": pe.hdi if pe else None,
+                     "hdi_prob": pe.hdi_prob if pe else 0.95, "eps": m.eps,
+                     "decision": m.decision("parameter_estimation")})
+        mc = m.model_comparison
+        mi.append({"label": m.label, "log10_bf01": mc.log10_bf01 if mc else None,
+                   "error": mc.log10_bf01_error if mc else None, "decision": m.decision("model_comparison")})
         if covariate:
-            dvx.append({"label": lab, "d": ma.d, "x": ma.covariates.get(covariate), "eps": ma.eps})
-        scan.append({"label": lab, "scan": ma.eps_scan, "eps": ma.eps})
+            dvx.append({"label": m.label, "d": m.d, "x": m.covariates.get(covariate), "eps": m.eps})
+        scan.append({"label": m.label, "scan": m.eps_scan.to_dict() if m.eps_scan else None, "eps": m.eps})
     out = {
         "hist": (figures.d_histograms, (hist,)),
         "ppc": (figures.ppc_grid, (ppc,)),
@@ -189,211 +85,141 @@ def _p(text: str) -> str:
     return f"<p>{html.escape(text)}</p>"
 
 
-def _covariate(doc: dict) -> str | None:
+def _covariate(result: StudyResult) -> str | None:
     """The sampled parameter the report plots d against: the study's first uncertain parameter."""
-    return next(iter(doc["study"].get("uncertain") or {}), None)
+    return next(iter(result.info.uncertain), None)
 
 
-def _submit_figures(
-    executor: Executor, result: StudyResult, doc: dict, runs: dict[str, Any]
-) -> dict[Any, Future]:
+def _submit_figures(executor: Executor, result: StudyResult, runs: dict[str, Any]) -> dict[Any, Future]:
     """Start rendering every figure of the report on ``executor``; futures of PNG bytes by key
     ("inputs", ("responses", TC), ("test_case", TC, grid name))."""
-    prior_h0 = float(doc["run"]["options"].get("prior_h0", 0.5))
-    covariate = _covariate(doc)
+    prior_h0 = float(result.options.get("prior_h0", 0.5))
+    covariate = _covariate(result)
     jobs: dict[Any, tuple[Callable[..., bytes], tuple]] = {}
-    for tc in doc["test_cases"]:  # the big grids first: they take longest
-        for name, job in _figures_for_test_case(doc, tc, result.analyses[tc], prior_h0, covariate).items():
-            jobs[("test_case", tc, name)] = job
-    unc = {
-        name: np.asarray(result.campaign[name].values, float)
-        for name in doc["study"].get("uncertain", {})
-        if name in result.campaign
-    }
-    if unc:
-        jobs["inputs"] = (figures.uncertain_histograms, (unc,))
+    for name, case in result.test_cases.items():  # the big grids first: they take longest
+        for grid, job in _figures_for_test_case(case, prior_h0, covariate).items():
+            jobs[("test_case", name, grid)] = job
+    if result.samples:
+        jobs["inputs"] = (figures.uncertain_histograms, (result.samples,))
     if "reference" in runs:
-        nominal = result.study.config.get("timeseries", {}).get("nominal") or {}
-        nom_txt = ", ".join(f"{k} = {v:g}" for k, v in nominal.items())
+        nom_txt = ", ".join(f"{k} = {v:g}" for k, v in result.info.nominal.items())
         nom_txt = nom_txt or "uncertain parameters at their medians"
-        for tc in doc["test_cases"]:
-            if tc in runs:
-                title = f"{tc}: abstract vs reference, {nom_txt}"
-                jobs[("responses", tc)] = (figures.vehicle_responses, (runs["reference"], runs[tc], title))
+        for name in result.test_cases:
+            if name in runs:
+                title = f"{name}: abstract vs reference, {nom_txt}"
+                args = (runs["reference"], runs[name], title)
+                jobs[("responses", name)] = (figures.vehicle_responses, args)
     return {key: executor.submit(fn, *args) for key, (fn, args) in jobs.items()}
 
 
-def render(
-    result: StudyResult, doc: dict, timings: dict[str, float] | None = None, executor: Executor | None = None
-) -> str:
-    """The report page as a string (``doc`` is the results.json document of ``result``); the figures
-    are rendered on ``executor`` (default: in this process)."""
+def _method_line(result: StudyResult) -> str:
+    info, opts = result.info, result.options
+    select = ("(the best-ranked family whose posterior predictive check passes), "
+              if opts.get("select") == "ppc" else "(the best one, as the thesis), ")
+    rank_by = str(opts.get("rank_by", "sse")).upper()
+    return (f"{result.metadata.get('samples')} Monte Carlo samples, seed {info.seed}, config SHA-256 "
+            f"{info.config_hash[:16]}…, bayesval {result.metadata['versions'].get('bayesval')}, started "
+            f"{result.metadata.get('started', '')}. Method: Dineff (2021), chapters 4–5: relative "
+            f"differences d = |x_A − x_I| / |x_I| of each metric, likelihood ranked by {rank_by} "
+            + select + "hypotheses H0: θ_l ≤ ε vs H1: θ_l > ε.")
+
+
+def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: str | None = None,
+           timings: dict[str, float] | None = None, executor: Executor | None = None) -> str:
+    """The report page of ``result`` as a string. ``runs``: the nominal-run time series
+    (``{"reference": ds, "<TC>": ds}``) for the response figures; ``runs_error`` why they are missing.
+    The figures are rendered on ``executor`` (default: in this process)."""
     timings = timings if timings is not None else {}
-    covariate = _covariate(doc)
+    runs = runs or {}
+    covariate = _covariate(result)
     parts: list[str] = []
-    s = doc["study"]
-    t = time.perf_counter()
-    runs_error = None
-    try:
-        runs = zero_payload_runs(result)
-    except Exception as exc:  # the report still renders; the reason is shown
-        runs, runs_error = {}, f"nominal-run time series unavailable: {type(exc).__name__}: {exc}"
-    timings["nominal_run"] = time.perf_counter() - t
     t_fig = time.perf_counter()
-    figs = _submit_figures(executor or InProcessExecutor(), result, doc, runs)
-    rank_by = str(doc["run"]["options"].get("rank_by", "sse"))
-    select = doc["run"]["options"].get("select", "rank")
-    parts.append(f"<h1>Validation report: {html.escape(s['name'])}</h1>")
-    parts.append(
-        _p(
-            f"{s['samples']} Monte Carlo samples, seed {s['seed']}, config SHA-256 {s['config_hash'][:16]}…, "
-            f"bayesval {doc['run']['versions'].get('bayesval')}, started {doc['run'].get('started', '')}. "
-            "Method: Dineff (2021), chapters 4–5: relative differences d = |x_A − x_I| / |x_I| of each "
-            f"metric, likelihood ranked by {rank_by.upper()} "
-            + (
-                "(the best-ranked family whose posterior predictive check passes), "
-                if select == "ppc"
-                else "(the best one, as the thesis), "
-            )
-            + "hypotheses H0: θ_l ≤ ε vs H1: θ_l > ε."
-        )
-    )
-    parts.append(tables.to_html(tables.summary_table(doc)))
-    excluded = [
-        f"{tc}: {k} — {r}" for tc, t in doc["test_cases"].items() for k, r in t["excluded_metrics"].items()
-    ]
+    figs = _submit_figures(executor or InProcessExecutor(), result, runs)
+    parts.append(f"<h1>Validation report: {html.escape(result.info.name)}</h1>")
+    parts.append(_p(_method_line(result)))
+    parts.append(tables.to_html(tables.summary_table(result)))
+    excluded = [f"{name}: {k} — {r}" for name, tc in result.test_cases.items()
+                for k, r in tc.excluded_metrics.items()]
     if excluded:
         parts.append(_warn(excluded))
 
     # inputs
-    t = time.perf_counter()
     parts.append("<h2>Inputs</h2>")
-    parts.append(
-        '<div class="grid"><div>'
-        + tables.to_html(tables.abstract_params_table(doc))
-        + "</div><div>"
-        + tables.to_html(tables.test_cases_table(doc))
-        + tables.to_html(tables.limits_table(doc))
-        + tables.to_html(tables.uncertain_table(doc))
-        + "</div></div>"
-    )
+    parts.append('<div class="grid"><div>' + tables.to_html(tables.abstract_params_table(result))
+                 + "</div><div>" + tables.to_html(tables.test_cases_table(result))
+                 + tables.to_html(tables.limits_table(result))
+                 + tables.to_html(tables.uncertain_table(result))
+                 + "</div></div>")
     if "inputs" in figs:
         parts.append("<h3>Sampled uncertain parameters (Fig. 5.2)</h3>")
         parts.append(_img(figs["inputs"].result(), "histogram of the sampled uncertain parameters"))
 
-    # zero payload responses
+    # nominal-run responses
     parts.append("<h2>Vehicle responses of the nominal run (Figs. 5.3–5.5, B.1–B.3)</h2>")
     if runs_error:
         parts.append(_warn([runs_error]))
     if "reference" not in runs:
-        parts.append(
-            _warn(
-                [
-                    "no nominal-run time series: the campaign stored none and the study is not "
-                    "at hand to re-simulate it"
-                ]
-            )
-        )
+        parts.append(_warn(["no nominal-run time series: the campaign stored none and the study is not "
+                            "at hand to simulate it"]))
     else:
-        for tc in doc["test_cases"]:
-            if ("responses", tc) in figs:
-                descr = doc["test_cases"][tc].get("description", "")
-                parts.append(f"<h3>{html.escape(tc)} — {html.escape(descr)}</h3>")
-                parts.append(_img(figs[("responses", tc)].result(), f"{tc} responses and trajectories"))
+        for name, case in result.test_cases.items():
+            if ("responses", name) in figs:
+                parts.append(f"<h3>{html.escape(name)} — {html.escape(case.description)}</h3>")
+                parts.append(_img(figs[("responses", name)].result(), f"{name} responses and trajectories"))
 
     # per test case
-    for tc, tcdoc in doc["test_cases"].items():
-        fig = {key[2]: f.result() for key, f in figs.items() if key[:2] == ("test_case", tc)}
-        dec = tcdoc["decision"]
-        parts.append(
-            f"<h2>{html.escape(tc)}: {html.escape(tcdoc.get('description', ''))} — parameter estimation "
-            f"{html.escape(dec['parameter_estimation'])}, model comparison "
-            f"{html.escape(dec['model_comparison'])}</h2>"
-        )
-        metric_warn = [f"{_label(doc, k)}: {w}" for k, m in tcdoc["metrics"].items() for w in m["warnings"]]
+    for name, case in result.test_cases.items():
+        fig = {key[2]: f.result() for key, f in figs.items() if key[:2] == ("test_case", name)}
+        dec = case.decision
+        parts.append(f"<h2>{html.escape(name)}: {html.escape(case.description)} — parameter estimation "
+                     f"{html.escape(dec['parameter_estimation'])}, model comparison "
+                     f"{html.escape(dec['model_comparison'])}</h2>")
+        metric_warn = [f"{m.label}: {w}" for m in case.metrics.values() for w in m.warnings]
         parts.append("<h3>Likelihood of d (§4.3; Fig. 5.6, Tables 5.3/5.8/5.12)</h3>")
-        parts.append(_img(fig["hist"], f"{tc} histograms of d with the chosen likelihood"))
-        parts.append(tables.to_html(tables.likelihood_table(doc, tc)))
+        parts.append(_img(fig["hist"], f"{name} histograms of d with the chosen likelihood"))
+        parts.append(tables.to_html(tables.likelihood_table(case)))
         parts.append("<details><summary>Full likelihood rankings per metric (SSE, AIC, BIC, KS)</summary>")
-        for key, m in tcdoc["metrics"].items():
-            if m.get("likelihood"):
-                parts.append(tables.to_html(tables.ranking_table(doc, tc, key)))
+        for key, m in case.metrics.items():
+            if m.likelihood is not None:
+                parts.append(tables.to_html(tables.ranking_table(case, key)))
         parts.append("</details>")
         parts.append("<h3>Posterior predictive checks (§2.1.5; Fig. 5.7, Table 5.5)</h3>")
-        parts.append(_img(fig["ppc"], f"{tc} posterior predictive checks"))
-        parts.append(tables.to_html(tables.ppc_table(doc, tc)))
-        parts.append(
-            "<h3>Parameter estimation: posterior of θ_l, HDI and ROPE (§4.4; Fig. 5.8, Table 5.6)</h3>"
-        )
-        parts.append(_img(fig["posterior"], f"{tc} posteriors of the location parameter"))
-        parts.append(tables.to_html(tables.pe_decision_table(doc, tc)))
+        parts.append(_img(fig["ppc"], f"{name} posterior predictive checks"))
+        parts.append(tables.to_html(tables.ppc_table(case)))
+        parts.append("<h3>Parameter estimation: posterior of θ_l, HDI and ROPE (§4.4; Fig. 5.8, "
+                     "Table 5.6)</h3>")
+        parts.append(_img(fig["posterior"], f"{name} posteriors of the location parameter"))
+        parts.append(tables.to_html(tables.pe_decision_table(case)))
         parts.append("<h3>Model comparison: model index and Bayes factor (§4.5; Fig. 5.9, Table 5.7)</h3>")
-        parts.append(_img(fig["model_index"], f"{tc} prior and posterior of the model index"))
-        parts.append(tables.to_html(tables.mc_decision_table(doc, tc)))
+        parts.append(_img(fig["model_index"], f"{name} prior and posterior of the model index"))
+        parts.append(tables.to_html(tables.mc_decision_table(case)))
         if "d_vs_x" in fig:
             parts.append(f"<h3>d against {html.escape(covariate)} with the limit ε (beyond the thesis)</h3>")
-            parts.append(_img(fig["d_vs_x"], f"{tc} d against {covariate}"))
+            parts.append(_img(fig["d_vs_x"], f"{name} d against {covariate}"))
         parts.append("<h3>log10 B01 and the decisions as functions of ε (beyond the thesis)</h3>")
-        parts.append(
-            _p(
-                "Markers below each curve: decision at that ε (green valid, yellow inconclusive, red "
-                "invalid); circles model comparison, squares parameter estimation; dotted line: the "
-                "configured ε."
-            )
-        )
-        parts.append(_img(fig["eps_scan"], f"{tc} decisions against epsilon"))
+        parts.append(_p("Markers below each curve: decision at that ε (green valid, yellow inconclusive, red "
+                        "invalid); circles model comparison, squares parameter estimation; dotted line: the "
+                        "configured ε."))
+        parts.append(_img(fig["eps_scan"], f"{name} decisions against epsilon"))
         if metric_warn:
             parts.append("<h3>Warnings</h3>" + _warn(metric_warn))
     timings["figures"] = time.perf_counter() - t_fig
 
-    # run information
     parts.append("<h2>Run</h2>")
-    wall = doc["run"]["wall_seconds"]
-    parts.append(
-        tables.to_html(
-            tables.Table(
-                "Wall time per stage [s]",
-                ["Stage", "Seconds"],
-                [[k, tables.fmt(v, 3)] for k, v in wall.items()],
-            )
-        )
-    )
-    parts.append(
-        tables.to_html(
-            tables.Table(
-                "Versions", ["Package", "Version"], [[k, v] for k, v in doc["run"]["versions"].items()]
-            )
-        )
-    )
-    opts = doc["run"]["options"]
-    parts.append(
-        tables.to_html(
-            tables.Table(
-                "Analysis options", ["Option", "Value"], [[k, tables.fmt(v)] for k, v in opts.items()]
-            )
-        )
-    )
+    parts.extend(tables.to_html(t) for t in tables.run_tables(result))
     body = "\n".join(parts)
-    return (
-        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        f"<title>bayesval report: {html.escape(s['name'])}</title><style>{CSS}</style></head>"
-        f"<body>\n{body}\n</body></html>\n"
-    )
+    return ('<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+            f"<title>bayesval report: {html.escape(result.info.name)}</title><style>{CSS}</style></head>"
+            f"<body>\n{body}\n</body></html>\n")
 
 
-def write_report(
-    result: StudyResult,
-    path: str | Path,
-    timings: dict[str, float] | None = None,
-    executor: Executor | None = None,
-) -> Path:
-    """Render ``report.html`` for ``result`` (re-reading its results.json document) to ``path``."""
-    from bayesval.report.results_json import build_results
-
-    doc = build_results(result)
+def write_report(result: StudyResult, path: str | Path, *, runs: dict[str, Any] | None = None,
+                 runs_error: str | None = None, timings: dict[str, float] | None = None,
+                 executor: Executor | None = None) -> Path:
+    """Render ``report.html`` for ``result`` (with the nominal-run time series ``runs``) to ``path``."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        text = render(result, doc, timings, executor)
+        text = render(result, runs, runs_error, timings, executor)
     path = Path(path)
     path.write_text(text, encoding="utf-8")
     return path

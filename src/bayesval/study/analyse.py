@@ -1,0 +1,297 @@
+"""The analysis of a campaign: per test case and metric, likelihood selection (§4.3), parameter
+estimation (§4.4), model comparison (§4.5), posterior predictive check (§2.1.5) and the ε scan.
+
+The 3 × 8 analyses of a study are independent; they run on a process pool
+(:func:`bayesval.parallel.local_pool`) and do not depend on its size (each metric has its own seed).
+Each worker writes its metric's InferenceData to ``inference/<TC>/<metric>.nc``.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Iterable
+from concurrent.futures import Executor
+from contextlib import nullcontext
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayesval.errors import ParameterError
+from bayesval.hypothesis.decisions import rope_decision
+from bayesval.parallel import as_completed, local_pool
+from bayesval.progress import NullProgress, Progress
+from bayesval.study.decide import decide_test_case, fill_record
+from bayesval.study.options import AnalysisOptions
+from bayesval.study.records import (
+    DataSummary,
+    EpsScan,
+    FigureData,
+    LikelihoodChoice,
+    MetricRecord,
+    Note,
+    StudyInfo,
+    TestCaseRecord,
+)
+from bayesval.study.select import select_likelihood
+from bayesval.study.steps import Steps
+
+#: default ε grid for the "decision as a function of ε" figure: multiples of the configured ε.
+EPS_SCAN_FACTORS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 4.0)
+#: posterior predictive datasets the PPC figure draws
+N_FIGURE_PREDICTIVE = 30
+#: points of the fitted likelihood's pdf drawn over the histogram of d
+N_DENSITY_POINTS = 300
+#: analysis steps whose times results.json reports (summed over the metrics)
+STAGES = ("likelihood", "parameter_estimation", "model_comparison", "ppc", "ppc_draws", "eps_scan",
+          "inference_io")
+
+
+@dataclass
+class Analysis:
+    """What the analysis of one metric's d found (the worker's answer)."""
+
+    likelihood: LikelihoodChoice | None = None
+    parameter_estimation: Any = None
+    model_comparison: Any = None
+    ppc: Any = None
+    eps_scan: EpsScan | None = None
+    figures: FigureData = field(default_factory=FigureData)
+    seconds: dict[str, float] = field(default_factory=dict)
+    failures: dict[str, str] = field(default_factory=dict)
+    idata: Any = None
+
+
+# ----- the campaign's data ---------------------------------------------------------------------
+def campaign_d(ds: xr.Dataset, test_case: str, metric: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Relative differences of one (test case, metric) from the campaign Dataset.
+
+    Returns (d over all samples, usable mask, notes). Non-finite d (diverged runs) and samples the
+    campaign flagged as excluded are not used; they are counted, never dropped silently.
+    """
+    d = np.asarray(ds["d"].sel(test_case=test_case, metric=metric).values, dtype=float)
+    usable = np.isfinite(d)
+    notes = []
+    if "flags" in ds:
+        from bayesval.campaign.differences import FLAG_EXCLUDED
+
+        flags = np.asarray(ds["flags"].sel(test_case=test_case, metric=metric).values).astype(int)
+        flagged = (flags & FLAG_EXCLUDED) != 0
+        if (flagged & np.isfinite(d)).any():
+            notes.append(f"{int((flagged & np.isfinite(d)).sum())} samples flagged as excluded by the "
+                         "campaign are not used")
+        usable &= ~flagged
+    n_nonfinite = int((~np.isfinite(d)).sum())
+    if n_nonfinite:
+        notes.append(f"{n_nonfinite} samples with non-finite d (diverged runs) are not used")
+    n_big = int((d[usable] > 1).sum())
+    if n_big:
+        notes.append(f"{n_big} samples with d > 1 (kept, flagged)")
+    return d, usable, notes
+
+
+def covariates(ds: xr.Dataset, usable: np.ndarray, names: Iterable[str]) -> dict[str, np.ndarray]:
+    """The sampled uncertain parameters ``names`` restricted to the usable samples."""
+    return {n: np.asarray(ds[n].values, dtype=float)[usable] for n in names if n in ds}
+
+
+# ----- one metric ------------------------------------------------------------------------------
+def analyse_metric(y: np.ndarray, eps: float, options: AnalysisOptions | None = None, *,
+                   rng_seed: int | None = None) -> Analysis:
+    """Likelihood selection, parameter estimation, model comparison, PPC and ε scan of one array d.
+
+    A step that raises leaves its result None and its error in ``failures`` (the metric's decision is
+    then inconclusive); the other steps still run.
+    """
+    from bayesval.hypothesis import model_comparison
+    from bayesval.likelihood.ranking import rank_families
+
+    options = options or AnalysisOptions()
+    steps = Steps()
+    out = Analysis(seconds=steps.seconds, failures=steps.failures)
+    kw = {"families": list(options.families)} if options.families else {}
+    ranking = steps.run("likelihood", lambda: rank_families(y, by=options.rank_by, **kw))
+    if ranking is None:
+        return out
+    sel = select_likelihood(y, eps, ranking, options, rng_seed, steps)
+    family, pe = sel.family, sel.pe
+    out.likelihood, out.parameter_estimation, out.ppc = sel.choice, pe, sel.ppc
+    mc_kw: dict[str, Any] = {"prior_h0": options.prior_h0}
+    if options.mc_method:
+        mc_kw["method"] = options.mc_method
+    out.model_comparison = steps.run("model_comparison", lambda: model_comparison(y, family, eps, **mc_kw))
+    out.figures.density_x, out.figures.density = _fitted_density(y, family, sel.choice.params)
+    if pe is not None:
+        out.figures.predictive = steps.run(
+            "ppc_draws", lambda: add_predictive(pe.idata, y, family, options.n_predictive, rng_seed))
+        if out.figures.predictive is not None:
+            out.figures.predictive = out.figures.predictive[:N_FIGURE_PREDICTIVE]
+        out.figures.theta = np.asarray(pe.idata.posterior["theta"].values, dtype=float).ravel()
+        out.idata = pe.idata
+    else:
+        steps.failures.setdefault("ppc", "ppc failed: no posterior to predict from (parameter estimation "
+                                         "failed)")
+    if options.eps_scan and out.model_comparison is not None:
+        out.eps_scan = steps.run("eps_scan", lambda: eps_scan(y, family, eps, pe.hdi if pe else None, options,
+                                                              at_eps=out.model_comparison))
+    return out
+
+
+def _fitted_density(y: np.ndarray, family, params: dict) -> tuple[np.ndarray, np.ndarray | None]:
+    """The fitted likelihood's pdf on a grid over the data (padded by 5 % of the range)."""
+    lo, hi = float(y.min()), float(y.max())
+    pad = 0.05 * (hi - lo or 1.0)
+    x = np.linspace(max(lo - pad, 0.0), hi + pad, N_DENSITY_POINTS)
+    try:
+        with np.errstate(all="ignore"):
+            return x, np.asarray(family.frozen(params).pdf(x), dtype=float)
+    except Exception:  # a pdf that cannot be evaluated: the histogram is drawn without it
+        return x, None
+
+
+def add_predictive(idata, y: np.ndarray, family, n: int, seed: int | None) -> np.ndarray | None:
+    """Draw ``n`` posterior predictive datasets of len(y) and add them (with the observed d) to
+    ``idata`` as groups ``posterior_predictive`` / ``observed_data`` (variable ``d``)."""
+    post = getattr(idata, "posterior", None)
+    if post is None or "theta" not in post or n < 1:
+        return None
+    rng = np.random.default_rng(seed)
+    theta = np.asarray(post["theta"].values).ravel()
+    pick = rng.choice(theta.size, size=min(n, theta.size), replace=False)
+    names = [k for k in family.nuisance_priors(y) if k in post]
+    nuisance = {k: np.asarray(post[k].values).ravel()[pick] for k in names}
+    sims = np.asarray(family.sample(theta[pick], nuisance, family.constants(y), y.size, rng), dtype=float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        idata.add_groups(
+            posterior_predictive=xr.Dataset({"d": (("chain", "draw", "d_dim_0"), sims[None])}),
+            observed_data=xr.Dataset({"d": (("d_dim_0",), y)}),
+        )
+    return sims
+
+
+def eps_grid(eps: float) -> list[float]:
+    """The ε values of the scan: :data:`EPS_SCAN_FACTORS` × ε, inside (0, 1), rounded to 6 digits."""
+    return sorted({round(min(max(f * eps, 1e-4), 0.999), 6) for f in EPS_SCAN_FACTORS})
+
+
+def eps_scan(y: np.ndarray, family, eps: float, hdi: tuple[float, float] | None, options: AnalysisOptions,
+             at_eps=None) -> EpsScan:
+    """log10 B01 and both decisions over :func:`eps_grid`.
+
+    The parameter-estimation posterior does not depend on ε (prior U(0, 1)), so its decision at
+    each ε follows from the HDI alone. Model comparison with the default method takes every ε from
+    one pass of quadrature (:func:`~bayesval.hypothesis.model_comparison_scan`); other methods are
+    recomputed at each ε. ``at_eps``: the result already computed at the configured ε, reused so that
+    the scan shows the same number as the decision table.
+    """
+    from bayesval.hypothesis import model_comparison, model_comparison_scan
+
+    grid = eps_grid(eps)
+    if options.mc_method in (None, "default"):
+        results = model_comparison_scan(y, family, grid, prior_h0=options.prior_h0)
+    else:
+        results = [model_comparison(y, family, e, prior_h0=options.prior_h0, method=options.mc_method)
+                   for e in grid]
+    if at_eps is not None:
+        results = [at_eps if e == round(eps, 6) else r for e, r in zip(grid, results, strict=True)]
+    return EpsScan(eps=tuple(grid), log10_bf01=tuple(r.log10_bf01 for r in results),
+                   mc_decision=tuple(r.decision for r in results),
+                   pe_decision=tuple(rope_decision(hdi, e) if hdi else None for e in grid))
+
+
+def write_inference(idata, path: Path) -> None:
+    """Write an InferenceData to netCDF at ``path`` (folders created)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        idata.to_netcdf(str(path))
+
+
+def _analysis_task(y: np.ndarray, eps: float, options: AnalysisOptions, seed: int | None,
+                   nc_path: Path) -> Analysis:
+    """One metric's :func:`analyse_metric`, its InferenceData written to ``nc_path`` (runs in a worker;
+    the InferenceData stays behind: the parent reads the path)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = analyse_metric(y, eps, options, rng_seed=seed)
+    t = time.perf_counter()
+    if res.idata is not None:
+        write_inference(res.idata, nc_path)
+    res.seconds["inference_io"] = time.perf_counter() - t
+    for result in (res.parameter_estimation, res.model_comparison):
+        if result is not None:
+            result.idata = None
+    res.idata = None
+    return res
+
+
+# ----- the campaign -------------------------------------------------------------------------------
+def analyse_campaign(campaign: xr.Dataset, info: StudyInfo, out: Path, *,
+                     options: AnalysisOptions | None = None, progress: Progress | None = None,
+                     timings: dict[str, float] | None = None, workers: int | None = None,
+                     executor: Executor | None = None) -> dict[str, TestCaseRecord]:
+    """Analyse every (test case, metric) of a campaign and decide per test case and approach.
+
+    The analyses run on ``executor`` if given, else in a local pool of ``workers`` processes
+    (``None`` one per core, ``0``/``1`` in this process).
+    """
+    options = options or AnalysisOptions()
+    progress = progress or NullProgress()
+    timings = timings if timings is not None else {}
+    tcs = [str(v) for v in campaign["test_case"].values]
+    metrics = [str(v) for v in campaign["metric"].values]
+    for tc in info.test_cases:
+        if tc not in tcs:
+            raise ParameterError("test_case", tc, f"not in the campaign data (has {tcs})",
+                                 str(out / "campaign"))
+    missing = [m for m in metrics if m not in info.metrics]
+    if missing:
+        raise ParameterError("metrics", missing, "campaign metrics without a limit eps in the study config",
+                             info.source)
+    tcs = [tc for tc in tcs if tc in info.test_cases] or tcs
+    stage_t = dict.fromkeys(STAGES, 0.0)
+    progress.start("analysis", len(tcs) * len(metrics))
+    t0 = time.perf_counter()
+    cases: dict[str, TestCaseRecord] = {
+        tc: TestCaseRecord(tc, info.test_case_descriptions.get(tc, ""), dict(info.test_cases.get(tc, {})), {})
+        for tc in tcs}
+    seed = int(info.seed) if info.seed is not None else None
+    pending = {}
+    with local_pool(workers, len(tcs) * len(metrics)) if executor is None else nullcontext(executor) as pool:
+        for i_tc, tc in enumerate(tcs):
+            for i_m, metric in enumerate(metrics):
+                eps = info.metrics[metric]
+                d, usable, notes = campaign_d(campaign, tc, metric)
+                y = d[usable]
+                record = MetricRecord(tc, metric, info.label(metric), eps, DataSummary.of(d, usable),
+                                      notes=[Note(n, "data") for n in notes], d=y,
+                                      covariates=covariates(campaign, usable, info.uncertain))
+                cases[tc].metrics[metric] = record
+                if y.size < options.min_samples:
+                    record.exclusion_reason = (f"excluded from the decision: only {y.size} usable samples "
+                                               f"(< {options.min_samples})")
+                    progress.advance("analysis", 1, f"{tc} {metric}")
+                    continue
+                ma_seed = None if seed is None else seed + 1000 * i_tc + i_m
+                rel = Path("inference") / tc / f"{metric}.nc"
+                pending[pool.submit(_analysis_task, y, eps, options, ma_seed, out / rel)] = (record, rel)
+        for future in as_completed(pending):
+            record, rel = pending[future]
+            res = future.result()
+            fill_record(record, res, options)
+            for k, v in res.seconds.items():
+                stage_t[k] = stage_t.get(k, 0.0) + v
+            if res.parameter_estimation is not None:
+                record.inference_data = rel.as_posix()
+            progress.advance("analysis", 1, f"{record.test_case} {record.metric}")
+    timings["analysis"] = time.perf_counter() - t0
+    timings.update({f"analysis.{k}": v for k, v in stage_t.items()})
+    progress.finish("analysis", timings["analysis"])
+    for case in cases.values():
+        decide_test_case(case)
+    return cases

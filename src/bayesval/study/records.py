@@ -1,0 +1,304 @@
+"""Typed records of a study's results, from one metric up to the whole study.
+
+The analysis fills them, the decision rules read them, and every output is made from them: the
+``results.json`` document (:mod:`bayesval.study.results_json`, one serializer), the HTML report and
+the terminal tables. The hypothesis results inside (:class:`~bayesval.hypothesis.results.
+ParameterEstimationResult`, ``ModelComparisonResult``, ``PPCResult``) stay typed to the end.
+
+Units: d, ε, θ_l and HDI bounds are fractions (0.06 = 6 %); times in seconds.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayesval.hypothesis.decisions import Decision, FinalDecision
+from bayesval.hypothesis.results import ModelComparisonResult, ParameterEstimationResult, PPCResult
+from bayesval.serialize import jsonable
+
+APPROACHES = ("parameter_estimation", "model_comparison")
+
+
+# ----- the study as run -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StudyInfo:
+    """What the analysis and the outputs need from a study config, in plain types."""
+
+    name: str
+    seed: int | None
+    samples: int | None
+    test_cases: dict[str, dict[str, float]]          # name -> abstract-parameter overrides
+    test_case_descriptions: dict[str, str]
+    metrics: dict[str, float]                        # stable metric key -> ε (fraction)
+    metric_labels: dict[str, str]
+    uncertain: dict[str, dict]                       # parameter -> {"distribution": ..., "args": ...}
+    abstract_params: dict[str, float]
+    abstract_param_units: dict[str, str]
+    manoeuvre: dict[str, Any]
+    config: dict[str, Any]                           # the whole validated config, JSON-able
+    source: str | None = None
+
+    @classmethod
+    def from_study(cls, study: Any) -> StudyInfo:
+        """The plain view of a loaded :class:`bayesval.campaign.config.Study`."""
+        from bayesval.metrics import LABELS
+        from bayesval.vehicles.params import UNITS
+
+        spec = study.spec
+        params = study.abstract_params().as_dict()
+        return cls(
+            name=spec.name,
+            seed=int(spec.seed),
+            samples=int(spec.samples),
+            test_cases={tc.name: dict(tc.overrides) for tc in spec.test_cases},
+            test_case_descriptions={tc.name: tc.description for tc in spec.test_cases},
+            metrics=dict(study.epsilon),
+            metric_labels={k: LABELS.get(k, k) for k in spec.metrics},
+            uncertain={k: v.model_dump(mode="json") for k, v in spec.uncertain.items()},
+            abstract_params=params,
+            abstract_param_units={k: UNITS.get(k, "") for k in params},
+            manoeuvre=dict(spec.manoeuvre),
+            config=spec.model_dump(mode="json"),
+            source=study.source,
+        )
+
+    @property
+    def config_hash(self) -> str:
+        """SHA-256 of the canonical JSON of the validated config (samples count included)."""
+        blob = json.dumps(jsonable(self.config), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+    @property
+    def nominal(self) -> dict[str, float]:
+        """The uncertain-parameter values of the stored nominal run (empty: their medians)."""
+        return dict((self.config.get("timeseries") or {}).get("nominal") or {})
+
+    def label(self, metric: str) -> str:
+        return self.metric_labels.get(metric) or metric
+
+
+# ----- one metric ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DataSummary:
+    """The relative differences d of one metric over its usable samples."""
+
+    n: int
+    n_excluded: int                 # non-finite d (diverged runs) or samples the campaign flagged
+    mean: float | None
+    sd: float | None                # ddof = 1
+    min: float | None
+    max: float | None
+    median: float | None
+    q95: float | None
+    n_above_one: int                # d > 1, kept
+
+    @classmethod
+    def of(cls, d_all: np.ndarray, usable: np.ndarray) -> DataSummary:
+        y = np.asarray(d_all, dtype=float)[usable]
+        n_excl = int((~usable).sum())
+        if y.size == 0:
+            return cls(0, n_excl, None, None, None, None, None, None, 0)
+        return cls(n=int(y.size), n_excluded=n_excl, mean=float(y.mean()),
+                   sd=float(y.std(ddof=1)) if y.size > 1 else 0.0, min=float(y.min()), max=float(y.max()),
+                   median=float(np.median(y)), q95=float(np.quantile(y, 0.95)),
+                   n_above_one=int((y > 1).sum()))
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable(self.__dict__)
+
+
+@dataclass(frozen=True)
+class Note:
+    """A warning attached to one metric: what it says and which step it comes from."""
+
+    text: str
+    step: str                       # "data", "likelihood", "parameter estimation", "model comparison", "ppc"
+
+    def __str__(self) -> str:
+        return self.text if self.step in ("data", "") else f"{self.step}: {self.text}"
+
+
+@dataclass(frozen=True)
+class RejectedFamily:
+    """A better-ranked likelihood family the selection passed over, and why."""
+
+    family: str
+    reason: str
+    p_values: dict[str, float] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable({"family": self.family, "reason": self.reason, "p_values": self.p_values})
+
+
+@dataclass(frozen=True)
+class LikelihoodChoice:
+    """The likelihood family chosen for one metric (§4.3) and the ranking it was chosen from."""
+
+    family: str
+    params: dict[str, float]        # maximum-likelihood native parameters
+    location: str | None            # the thesis's name of θ_l for this family
+    location_doc: str | None
+    ranked_by: str
+    selected_by: str                # "ppc" or "rank"
+    rejected: tuple[RejectedFamily, ...]
+    ranking: tuple[dict[str, Any], ...]   # rows in rank order (RankRow.to_dict() with the tie flags)
+    notes: tuple[str, ...]          # near ties, the family passed over
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable({"family": self.family, "params": self.params, "location": self.location,
+                         "location_doc": self.location_doc, "ranked_by": self.ranked_by,
+                         "selected_by": self.selected_by, "rejected": [r.to_dict() for r in self.rejected],
+                         "ranking": list(self.ranking), "warnings": list(self.notes)})
+
+
+@dataclass(frozen=True)
+class EpsScan:
+    """log10 B01 and both decisions over a grid of ε (multiples of the configured ε)."""
+
+    eps: tuple[float, ...]
+    log10_bf01: tuple[float | None, ...]
+    mc_decision: tuple[str | None, ...]
+    pe_decision: tuple[str | None, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable({"eps": self.eps, "log10_bf01": self.log10_bf01, "mc_decision": self.mc_decision,
+                         "pe_decision": self.pe_decision})
+
+
+@dataclass
+class FigureData:
+    """Arrays the report draws for one metric (kept in memory, not written to results.json)."""
+
+    theta: np.ndarray | None = None            # posterior draws of θ_l
+    predictive: np.ndarray | None = None       # (datasets, n) posterior predictive draws of d
+    density_x: np.ndarray | None = None        # grid over the data and the fitted likelihood's pdf
+    density: np.ndarray | None = None
+
+
+@dataclass
+class MetricRecord:
+    """Everything the study found for one (test case, metric)."""
+
+    test_case: str
+    metric: str
+    label: str
+    eps: float
+    data: DataSummary
+    likelihood: LikelihoodChoice | None = None
+    parameter_estimation: ParameterEstimationResult | None = None
+    model_comparison: ModelComparisonResult | None = None
+    ppc: PPCResult | None = None
+    included: bool = False
+    exclusion_reason: str | None = None
+    notes: list[Note] = field(default_factory=list)
+    failures: dict[str, str] = field(default_factory=dict)      # step -> "<step> failed: <error>"
+    eps_scan: EpsScan | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+    inference_data: str | None = None          # path of the InferenceData, relative to the output folder
+    d: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    covariates: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    figures: FigureData = field(default_factory=FigureData, repr=False)
+
+    def decision(self, approach: str) -> Decision:
+        """This metric's decision by ``approach`` ("inconclusive" where the step failed)."""
+        result = getattr(self, approach)
+        return result.decision if result is not None else "inconclusive"
+
+    @property
+    def warnings(self) -> list[str]:
+        """Failed steps first, then the notes, as sentences (deduplicated, in order)."""
+        return list(dict.fromkeys([*self.failures.values(), *map(str, self.notes)]))
+
+
+# ----- test cases and the study --------------------------------------------------------------------
+@dataclass
+class TestCaseRecord:
+    """One test case: its metrics and the final decision per approach (§5.4.2.3)."""
+
+    __test__ = False                 # not a pytest test class
+
+    name: str
+    description: str
+    overrides: dict[str, float]
+    metrics: dict[str, MetricRecord]
+    decision: dict[str, FinalDecision] = field(default_factory=dict)
+
+    @property
+    def included_metrics(self) -> list[str]:
+        return [k for k, m in self.metrics.items() if m.included]
+
+    @property
+    def excluded_metrics(self) -> dict[str, str | None]:
+        return {k: m.exclusion_reason for k, m in self.metrics.items() if not m.included}
+
+
+@dataclass
+class StudyResult:
+    """The whole study: its config, campaign samples, per-metric records, decisions, run facts."""
+
+    info: StudyInfo
+    test_cases: dict[str, TestCaseRecord]
+    options: dict[str, Any]
+    metadata: dict[str, Any]
+    timings: dict[str, float]
+    samples: dict[str, np.ndarray] = field(default_factory=dict, repr=False)   # sampled uncertain params
+    out_dir: Path | None = None
+    results_path: Path | None = None
+    report_path: Path | None = None
+
+    def records(self) -> Iterator[MetricRecord]:
+        """Every metric record, test case by test case."""
+        for tc in self.test_cases.values():
+            yield from tc.metrics.values()
+
+    @property
+    def decisions(self) -> dict[str, dict[str, FinalDecision]]:
+        return {name: dict(tc.decision) for name, tc in self.test_cases.items()}
+
+    def summary(self) -> xr.Dataset:
+        """The study's numbers as an :class:`xarray.Dataset` indexed by (test_case, metric).
+
+        Variables: ``eps``, ``n``, ``mean`` (of d), ``family``, ``hdi_lower``, ``hdi_upper``, ``p_h0``,
+        ``pe_decision``, ``log10_bf01``, ``log10_bf01_error``, ``confidence``, ``mc_decision``,
+        ``included``. Missing entries are NaN (numbers) or "" (strings).
+        """
+        tcs = list(self.test_cases)
+        metrics = list(dict.fromkeys(k for tc in self.test_cases.values() for k in tc.metrics))
+        shape = (len(tcs), len(metrics))
+        num = {k: np.full(shape, np.nan) for k in ("eps", "n", "mean", "hdi_lower", "hdi_upper", "p_h0",
+                                                    "log10_bf01", "log10_bf01_error", "confidence")}
+        txt = {k: np.full(shape, "", dtype=object) for k in ("family", "pe_decision", "mc_decision")}
+        included = np.zeros(shape, dtype=bool)
+        for i, tc in enumerate(tcs):
+            for j, key in enumerate(metrics):
+                m = self.test_cases[tc].metrics.get(key)
+                if m is None:
+                    continue
+                num["eps"][i, j], num["n"][i, j] = m.eps, m.data.n
+                num["mean"][i, j] = np.nan if m.data.mean is None else m.data.mean
+                included[i, j] = m.included
+                if m.likelihood is not None:
+                    txt["family"][i, j] = m.likelihood.family
+                pe, mc = m.parameter_estimation, m.model_comparison
+                if pe is not None:
+                    num["hdi_lower"][i, j], num["hdi_upper"][i, j] = pe.hdi
+                    num["p_h0"][i, j] = pe.p_h0
+                    txt["pe_decision"][i, j] = pe.decision
+                if mc is not None:
+                    num["log10_bf01"][i, j] = mc.log10_bf01
+                    num["log10_bf01_error"][i, j] = mc.log10_bf01_error
+                    num["confidence"][i, j] = mc.confidence
+                    txt["mc_decision"][i, j] = mc.decision
+        dims = ("test_case", "metric")
+        data = {k: (dims, v) for k, v in {**num, **{k: v.astype(str) for k, v in txt.items()}}.items()}
+        data["included"] = (dims, included)
+        return xr.Dataset(data, coords={"test_case": tcs, "metric": metrics},
+                          attrs={"study": self.info.name, "config_hash": self.info.config_hash})

@@ -1,0 +1,190 @@
+"""The validation study end to end (thesis chapter 5, Fig. 4.1).
+
+study config → Monte Carlo campaign (relative differences d per sample, test case and metric, §4.2)
+→ per test case and metric: likelihood selection (§4.3), parameter estimation (§4.4), model
+comparison (§4.5), posterior predictive checks (§2.1.5) → per-metric decisions → a final decision per
+test case and approach (§5.4.2.3) → records → ``results.json`` and ``report.html``.
+
+This package is the only one that knows both the vehicles (through the campaign) and the statistics;
+the report receives the records and the nominal runs.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from concurrent.futures import Executor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bayesval.errors import ParameterError
+from bayesval.parallel import local_pool, resolve_workers
+from bayesval.progress import NullProgress, Progress
+from bayesval.study.analyse import analyse_campaign
+from bayesval.study.options import AnalysisOptions
+from bayesval.study.records import StudyInfo, StudyResult
+from bayesval.study.results_json import write_results
+
+
+def versions() -> dict[str, str]:
+    """Versions of bayesval, Python and the numerical stack."""
+    import importlib.metadata as md
+
+    import bayesval
+
+    out = {"bayesval": bayesval.__version__, "python": platform.python_version()}
+    for pkg in ("numpy", "scipy", "xarray", "pymc", "pytensor", "arviz", "nutpie", "numba", "dask",
+                "matplotlib"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            pass
+    return out
+
+
+def preload_analysis() -> None:
+    """Import what the analyses and figures need (the hypothesis tests with ArviZ, the likelihood
+    families, matplotlib): this process needs ArviZ to read the workers' results anyway, and workers
+    forked afterwards inherit the modules instead of importing them each."""
+    import arviz  # noqa: F401
+
+    import bayesval.hypothesis  # noqa: F401
+    import bayesval.likelihood.families  # noqa: F401
+    import bayesval.likelihood.ranking  # noqa: F401
+    import bayesval.report.figures  # noqa: F401
+
+
+def nominal_runs(study: Any, campaign_dir: Path, test_cases) -> dict[str, Any]:
+    """Nominal-run time series ``{"reference": ds, "<TC>": ds, ...}`` for the report.
+
+    Read from the campaign's stored nominal run; if it is not there (a campaign that kept no time
+    series), simulated here — one reference run and one abstract run per test case.
+    """
+    from bayesval.campaign import load_timeseries
+
+    try:
+        runs = {"reference": load_timeseries(campaign_dir, "reference", nominal=True)}
+        runs.update({tc: load_timeseries(campaign_dir, tc, nominal=True) for tc in test_cases})
+        return runs
+    except Exception:  # not stored: simulate the nominal run now (cheap: one sample)
+        from bayesval.campaign.runner import run_nominal
+
+        res = run_nominal(study)
+        return {k: v.isel(sample=0) for k, v in res.timeseries.items()}
+
+
+def run_study(
+    study: Any = None,
+    out_dir: str | Path = "bayesval-out",
+    *,
+    samples: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    options: AnalysisOptions | None = None,
+    progress: Progress | None = None,
+    campaign_progress: bool = False,
+    report: bool = True,
+    analysis_workers: int | None = None,
+) -> StudyResult:
+    """Run the whole study and write ``results.json``, the InferenceData files and ``report.html``.
+
+    Parameters
+    ----------
+    study:
+        A loaded study config, a path to a study TOML, or ``None`` for the built-in thesis study.
+    out_dir:
+        Output folder: ``campaign/`` (campaign data), ``inference/<TC>/<metric>.nc``,
+        ``results.json``, ``report.html``.
+    samples, workers, scheduler, resume:
+        Passed to the campaign (§5.2.1; Dask execution and resumable storage).
+    analysis_workers:
+        Processes for the per-metric analyses and the report's figures (:mod:`bayesval.parallel`;
+        ``None``: one per core, ``0``/``1``: in this process). The numbers do not depend on it.
+    """
+    from bayesval.campaign import load_study, run_campaign
+
+    options = AnalysisOptions() if options is None else options
+    if not isinstance(options, AnalysisOptions):
+        raise ParameterError("options", type(options).__name__, "must be a bayesval.study.AnalysisOptions")
+    progress = progress or NullProgress()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    timings: dict[str, float] = {}
+
+    t = time.perf_counter()
+    if study is None or isinstance(study, str | Path):
+        study = load_study(study)
+    info = StudyInfo.from_study(study)
+    timings["config"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    progress.start("campaign", samples or info.samples)
+    campaign = run_campaign(study, out / "campaign", samples=samples, workers=workers, scheduler=scheduler,
+                            resume=resume, progress=campaign_progress)
+    timings["campaign"] = time.perf_counter() - t
+    progress.finish("campaign", timings["campaign"])
+
+    n_tasks = len(info.test_cases) * len(info.metrics)
+    n_workers = resolve_workers(analysis_workers, n_tasks)
+    t = time.perf_counter()
+    preload_analysis()  # imported once here, inherited by forked workers
+    with local_pool(n_workers, n_tasks) as pool:
+        timings["analysis_start"] = time.perf_counter() - t  # imports and worker start-up
+        cases = analyse_campaign(campaign, info, out, options=options, progress=progress, timings=timings,
+                                 executor=pool)
+        result = StudyResult(
+            info=info,
+            test_cases=cases,
+            options=options.to_dict(),
+            timings=timings,
+            samples={n: np.asarray(campaign[n].values, dtype=float) for n in info.uncertain if n in campaign},
+            out_dir=out,
+            metadata={
+                "started": started,
+                "versions": versions(),
+                "seed": info.seed,
+                "samples": int(campaign.sizes.get("sample", 0)),
+                "config_hash": info.config_hash,
+                "workers": workers,
+                "scheduler": scheduler,
+                "resume": resume,
+                "analysis_workers": n_workers,
+                "platform": platform.platform(),
+            },
+        )
+        if report:
+            write_outputs(result, study, progress=progress, executor=pool)
+    result.timings["total"] = time.perf_counter() - t_start
+    if result.results_path is not None:  # rewrite with the final total
+        write_results(result, result.results_path)
+    return result
+
+
+def write_outputs(result: StudyResult, study: Any, progress: Progress | None = None,
+                  executor: Executor | None = None) -> None:
+    """Write ``results.json`` and ``report.html`` into the study's output folder (the report's
+    figures rendered on ``executor`` if given)."""
+    from bayesval.report.html import write_report
+
+    progress = progress or NullProgress()
+    progress.start("report", None)
+    t = time.perf_counter()
+    result.results_path = result.out_dir / "results.json"
+    write_results(result, result.results_path)
+    timings: dict[str, float] = {}
+    t_runs = time.perf_counter()
+    try:
+        runs, runs_error = nominal_runs(study, result.out_dir / "campaign", result.test_cases), None
+    except Exception as exc:  # the report still renders; the reason is shown
+        runs, runs_error = {}, f"nominal-run time series unavailable: {type(exc).__name__}: {exc}"
+    timings["nominal_run"] = time.perf_counter() - t_runs
+    result.report_path = write_report(result, result.out_dir / "report.html", runs=runs,
+                                      runs_error=runs_error, timings=timings, executor=executor)
+    result.timings["report"] = time.perf_counter() - t
+    result.timings.update({f"report.{k}": v for k, v in timings.items()})
+    progress.finish("report", result.timings["report"])
