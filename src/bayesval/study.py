@@ -26,7 +26,7 @@ from concurrent.futures import Executor
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -34,6 +34,7 @@ import xarray as xr
 from bayesval.errors import ParameterError
 from bayesval.hypothesis.decisions import Decision, FinalDecision, final_decision, rope_decision
 from bayesval.parallel import as_completed, local_pool, resolve_workers
+from bayesval.progress import NullProgress, Progress
 from bayesval.serialize import jsonable
 
 APPROACHES = ("parameter_estimation", "model_comparison")
@@ -120,28 +121,6 @@ def study_view(study: Any) -> StudyView:
         config=spec.model_dump(mode="json"),
         source=study.source,
     )
-
-
-# ----- progress ---------------------------------------------------------------------------
-class Progress(Protocol):
-    """Stage-by-stage progress sink (the CLI renders it with rich)."""
-
-    def start(self, stage: str, total: int | None = None) -> None: ...
-    def advance(self, stage: str, n: int = 1, note: str = "") -> None: ...
-    def finish(self, stage: str, seconds: float) -> None: ...
-
-
-class NullProgress:
-    """Progress that reports nothing."""
-
-    def start(self, stage: str, total: int | None = None) -> None:
-        pass
-
-    def advance(self, stage: str, n: int = 1, note: str = "") -> None:
-        pass
-
-    def finish(self, stage: str, seconds: float) -> None:
-        pass
 
 
 # ----- results ----------------------------------------------------------------------------

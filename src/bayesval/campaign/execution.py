@@ -1,4 +1,4 @@
-"""Running a campaign: chunks of samples as Dask tasks, streamed to storage, with a progress bar.
+"""Running a campaign: chunks of samples as Dask tasks, streamed to storage, progress reported by stage.
 
 Execution backends (thesis §4.2 Monte Carlo sampling, parallelised):
 
@@ -19,61 +19,26 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
-from rich.console import Console
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    ProgressColumn,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
-from rich.text import Text
 
 from bayesval.campaign.config import Study, load_study
 from bayesval.campaign.runner import check_study, run_chunk, run_nominal
 from bayesval.campaign.sampling import draw_samples
 from bayesval.campaign.storage import CampaignStore, Layout, load_campaign, timeseries_indices
 from bayesval.errors import ParameterError
-
-
-class _RateColumn(ProgressColumn):
-    """Samples per second."""
-
-    def render(self, task) -> Text:
-        speed = task.finished_speed or task.speed
-        return Text(f"{speed:,.0f} samples/s" if speed else "– samples/s", style="progress.data.speed")
-
-
-def _progress(enabled: bool) -> Progress:
-    return Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("samples"),
-        _RateColumn(),
-        TextColumn("ETA"),
-        TimeRemainingColumn(),
-        TimeElapsedColumn(),
-        console=Console(stderr=True),
-        disable=not enabled,
-        transient=False,
-    )
+from bayesval.progress import Progress, reporting
 
 
 def plan(study: Study, store: CampaignStore, *, resume: bool, chunk_size: int | None) -> Layout:
     """The campaign layout: the stored one on ``resume``, else a new one written to the manifest."""
     if resume and store.manifest_path.exists():
         return store.open_for_resume(study, chunk_size)
-    size = int(chunk_size or study.spec.chunk_size)
-    if size <= 0:
-        raise ParameterError("chunk_size", chunk_size, "must be a positive integer")
+    size = int(study.spec.chunk_size if chunk_size is None else chunk_size)
     first = next(iter(study.spec.uncertain))
     values = draw_samples({first: study.spec.uncertain[first]}, np.arange(study.n_samples), study.spec.seed)[
         first
@@ -96,7 +61,7 @@ def run_campaign(
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
-    progress: bool = True,
+    progress: Progress | bool | None = True,
     chunk_size: int | None = None,
     processes: bool = True,
     retries: int = 2,
@@ -109,9 +74,14 @@ def run_campaign(
     ``samples`` overrides its sample count; ``workers`` is the number of local Dask workers
     (``None``/``0``: no Dask, in this process), ``processes=False`` makes them threads; ``scheduler``
     an existing Dask scheduler address instead. ``on_chunk(k)`` is called after chunk ``k`` is stored.
+    ``progress`` is told of stage ``"campaign"`` in samples (:mod:`bayesval.progress`; ``True``: bars
+    on stderr, ``False``: silent).
     """
     if not isinstance(study, Study):
         study = load_study(study)
+    store = CampaignStore(out_dir)
+    if resume and samples is None and store.manifest_path.exists():
+        samples = store.read_manifest().get("n_samples")  # resume what is stored, --samples not repeated
     study = study.with_samples(samples)
     if workers is not None and (not isinstance(workers, int) or workers < 0):
         raise ParameterError("workers", workers, "must be an integer >= 0", "--workers")
@@ -119,22 +89,23 @@ def run_campaign(
         raise ParameterError(
             "scheduler", scheduler, "expected an address like tcp://HOST:PORT", "--scheduler"
         )
+    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int)
+                                   or chunk_size <= 0):
+        raise ParameterError("chunk_size", chunk_size, "must be a positive integer", "--chunk-size")
     check_study(study)
-    store = CampaignStore(out_dir)
     layout = plan(study, store, resume=resume, chunk_size=chunk_size)
     done = store.done(layout)
     todo = [k for k in range(len(layout.chunks)) if k not in done]
-    with _progress(progress) as bar:
-        task = bar.add_task(
-            study.name,
-            total=layout.n_samples,
-            completed=sum(b - a for k, (a, b) in enumerate(layout.chunks) if k in done),
+    t0 = time.perf_counter()
+    with reporting(progress) as progress:
+        progress.start(
+            "campaign", layout.n_samples, sum(b - a for k, (a, b) in enumerate(layout.chunks) if k in done)
         )
 
         def stored(k: int, result) -> None:
             store.write_chunk(k, result)
             a, b = layout.chunks[k]
-            bar.advance(task, b - a)
+            progress.advance("campaign", b - a)
             if on_chunk is not None:
                 on_chunk(k)
 
@@ -156,6 +127,7 @@ def run_campaign(
                 processes=processes,
                 retries=retries,
             )
+        progress.finish("campaign", time.perf_counter() - t0)
     return load_campaign(out_dir)
 
 

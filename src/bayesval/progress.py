@@ -1,0 +1,152 @@
+"""Progress reporting: the protocol the pipeline reports through, and its renderers.
+
+The campaign, the analyses and the report report by *stage* (``"campaign"``, ``"analysis"``,
+``"report"``): ``start`` with the total number of steps (``None`` if unknown), ``advance`` per step
+done, ``finish`` with the stage's wall time. They never draw anything themselves; the caller passes
+a :class:`Progress` — :class:`NullProgress` (silent), or :class:`RichProgress` (the command line's
+bars on stderr). ``rich`` is imported only when a :class:`RichProgress` is made.
+
+Two rules let a stage be reported by nested callers (the study starts ``"campaign"`` with the
+study's sample count, then the campaign starts it again with the stored one on ``--resume``):
+starting a stage that is running updates its total and steps done; finishing a stage that is not
+running does nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any, Protocol
+
+#: what one step of a stage is, for the rate column
+UNITS = {"campaign": "samples", "analysis": "metrics"}
+
+
+class Progress(Protocol):
+    """Stage-by-stage progress sink."""
+
+    def start(self, stage: str, total: int | None = None, done: int = 0) -> None:
+        """Stage ``stage`` begins: ``total`` steps (``None``: unknown), ``done`` of them already done
+        (e.g. the chunks a resumed campaign finds stored)."""
+
+    def advance(self, stage: str, n: int = 1, note: str = "") -> None:
+        """``n`` more steps of ``stage`` are done; ``note`` says which (e.g. ``"TC1 peak_yaw_rate"``)."""
+
+    def finish(self, stage: str, seconds: float) -> None:
+        """Stage ``stage`` is complete after ``seconds`` of wall time."""
+
+
+class NullProgress:
+    """Progress that reports nothing."""
+
+    def start(self, stage: str, total: int | None = None, done: int = 0) -> None:
+        pass
+
+    def advance(self, stage: str, n: int = 1, note: str = "") -> None:
+        pass
+
+    def finish(self, stage: str, seconds: float) -> None:
+        pass
+
+
+class RichProgress:
+    """Renders the stages as rich progress bars on ``console`` (default: stderr), one at a time.
+
+    A stage with a total shows bar, steps done / total, rate and time left; one without a total (the
+    report) a spinner and the time elapsed, never "0/?". On a console that is not a terminal (a log
+    file, a pipe) no bars are drawn, only one line per finished stage. Use it as a context manager
+    (or call :meth:`close`) so a bar left running by an error is stopped.
+    """
+
+    def __init__(self, console: Any = None) -> None:
+        from rich.console import Console
+
+        self.console = console if console is not None else Console(stderr=True)
+        self._bar: Any = None  # rich.progress.Progress of the running stage
+        self._task: Any = None
+        self._stage: str | None = None
+        self._total: int | None = None
+
+    # -- the protocol
+    def start(self, stage: str, total: int | None = None, done: int = 0) -> None:
+        if stage == self._stage:  # started again by a nested caller that knows better
+            self._total = total
+            if self._bar is not None:
+                self._bar.update(self._task, total=total, completed=done)
+            return
+        self.close()
+        self._stage, self._total = stage, total
+        if not self.console.is_terminal:
+            return
+        self._bar = self._make_bar(stage, total)
+        self._bar.start()
+        self._task = self._bar.add_task(stage, total=total, completed=done, note="")
+
+    def advance(self, stage: str, n: int = 1, note: str = "") -> None:
+        if stage == self._stage and self._bar is not None:
+            self._bar.update(self._task, advance=n, note=note)
+
+    def finish(self, stage: str, seconds: float) -> None:
+        if stage != self._stage:
+            return
+        total = self._total
+        self.close()
+        size = f" ({total} {UNITS.get(stage, 'steps')})" if total is not None else ""
+        self.console.print(f"[green]✓[/] {stage}{size} [dim]{seconds:.1f} s[/]", highlight=False)
+
+    # -- lifetime
+    def close(self) -> None:
+        """Stop the running bar, if any (leaving its last state on the terminal)."""
+        if self._bar is not None:
+            self._bar.stop()
+        self._bar = self._task = self._stage = self._total = None
+
+    def __enter__(self) -> RichProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _make_bar(self, stage: str, total: int | None):
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            ProgressColumn,
+            SpinnerColumn,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+        from rich.progress import Progress as Bar
+        from rich.text import Text
+
+        class RateColumn(ProgressColumn):
+            """Steps per second (``– unit/s`` until there is a rate)."""
+
+            def render(self, task) -> Text:
+                speed = task.finished_speed or task.speed
+                rate = "–" if not speed else f"{speed:,.0f}" if speed >= 10 else f"{speed:.2g}"
+                return Text(f"{rate} {unit}/s", style="progress.data.speed")
+
+        unit = UNITS.get(stage, "steps")
+        if total is None:
+            columns = [SpinnerColumn(), TextColumn("[bold]{task.description}"), TimeElapsedColumn(),
+                       TextColumn("{task.fields[note]}", markup=False)]
+        else:
+            columns = [TextColumn("[bold]▶ {task.description}"), BarColumn(), MofNCompleteColumn(),
+                       TextColumn(unit), RateColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                       TimeElapsedColumn(), TextColumn("{task.fields[note]}", markup=False)]
+        return Bar(*columns, console=self.console, transient=False)
+
+
+@contextmanager
+def reporting(progress: Progress | bool | None) -> Iterator[Progress]:
+    """``progress`` as a :class:`Progress` for the ``with`` block: an object is itself; ``True`` a
+    :class:`RichProgress` on stderr, closed at the end of the block; ``False``/``None`` silence."""
+    if progress is True:
+        with RichProgress() as bars:
+            yield bars
+    elif progress is None or progress is False:
+        yield NullProgress()
+    else:
+        yield progress
