@@ -199,7 +199,7 @@ def test_demo_moves_a_campaign_of_other_models_aside_and_keeps_a_matching_one(tm
     import json
 
     from bayesval.campaign import load_study
-    from bayesval.cli.study import _same_campaign
+    from bayesval.cli.demo import _same_campaign
 
     folder = tmp_path / "campaign"
     folder.mkdir()

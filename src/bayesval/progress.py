@@ -72,7 +72,7 @@ class RichProgress:
         if stage == self._stage:  # started again by a nested caller that knows better
             self._total = total
             if self._bar is not None:
-                self._bar.update(self._task, total=total, completed=done)
+                self._bar.update(self._task, total=total, completed=done, initial=done)
             return
         self.close()
         self._stage, self._total = stage, total
@@ -80,7 +80,7 @@ class RichProgress:
             return
         self._bar = self._make_bar(stage, total)
         self._bar.start()
-        self._task = self._bar.add_task(stage, total=total, completed=done, note="")
+        self._task = self._bar.add_task(stage, total=total, completed=done, initial=done, note="")
 
     def advance(self, stage: str, n: int = 1, note: str = "") -> None:
         if stage == self._stage and self._bar is not None:
@@ -115,18 +115,29 @@ class RichProgress:
             SpinnerColumn,
             TextColumn,
             TimeElapsedColumn,
-            TimeRemainingColumn,
         )
         from rich.progress import Progress as Bar
         from rich.text import Text
 
-        class RateColumn(ProgressColumn):
-            """Steps per second (``– unit/s`` until there is a rate)."""
+        def rate(task) -> float | None:
+            """Steps per second since the stage started (steps done before it, e.g. stored chunks on
+            resume, not counted): steady even when steps arrive in bursts."""
+            steps = task.completed - task.fields["initial"]
+            return steps / task.elapsed if task.elapsed and steps > 0 else None
 
+        class RateColumn(ProgressColumn):
             def render(self, task) -> Text:
-                speed = task.finished_speed or task.speed
-                rate = "–" if not speed else f"{speed:,.0f}" if speed >= 10 else f"{speed:.2g}"
-                return Text(f"{rate} {unit}/s", style="progress.data.speed")
+                r = rate(task)
+                text = "–" if r is None else f"{r:,.0f}" if r >= 10 else f"{r:.2g}"
+                return Text(f"{text} {unit}/s", style="progress.data.speed")
+
+        class EtaColumn(ProgressColumn):
+            def render(self, task) -> Text:
+                r = rate(task)
+                if task.finished or r is None:
+                    return Text("ETA -:--:--" if not task.finished else "", style="progress.remaining")
+                s = int(round((task.total - task.completed) / r))
+                return Text(f"ETA {s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}", style="progress.remaining")
 
         unit = UNITS.get(stage, "steps")
         if total is None:
@@ -134,8 +145,8 @@ class RichProgress:
                        TextColumn("{task.fields[note]}", markup=False)]
         else:
             columns = [TextColumn("[bold]▶ {task.description}"), BarColumn(), MofNCompleteColumn(),
-                       TextColumn(unit), RateColumn(), TextColumn("ETA"), TimeRemainingColumn(),
-                       TimeElapsedColumn(), TextColumn("{task.fields[note]}", markup=False)]
+                       TextColumn(unit), RateColumn(), EtaColumn(), TimeElapsedColumn(),
+                       TextColumn("{task.fields[note]}", markup=False)]
         return Bar(*columns, console=self.console, transient=False)
 
 

@@ -7,12 +7,11 @@ from typing import Annotated
 
 import typer
 import xarray as xr
-from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
 
-from bayesval.cli._app import app
-from bayesval.errors import BayesvalError
+from bayesval.cli._app import command, stdout_console
+from bayesval.cli.options import Resume, Samples, Scheduler, ShowProgress, Workers, out_folder
+from bayesval.progress import reporting
 
 
 def summary_tables(ds: xr.Dataset) -> list[Table]:
@@ -46,55 +45,33 @@ def summary_tables(ds: xr.Dataset) -> list[Table]:
     return tables
 
 
-@app.command("campaign")
+@command("campaign")
 def campaign(
+    out: Annotated[Path, out_folder("Output folder (chunks, manifest, time series).")],
     study: Annotated[
-        Path | None, typer.Argument(help="study TOML file (default: the packaged thesis study)")
+        Path | None, typer.Argument(help="Study TOML file (default: the packaged thesis study).")
     ] = None,
-    out: Annotated[Path, typer.Option("--out", help="output folder (chunks, manifest, time series)")] = ...,
-    samples: Annotated[
-        int | None, typer.Option("--samples", help="Monte Carlo samples (overrides the study)")
-    ] = None,
-    workers: Annotated[
-        int | None,
-        typer.Option("--workers", help="local Dask worker processes (default: none, run in this process)"),
-    ] = None,
-    scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="existing Dask scheduler, tcp://HOST:PORT")
-    ] = None,
-    resume: Annotated[
-        bool, typer.Option("--resume", help="continue an interrupted campaign in --out")
-    ] = False,
+    samples: Samples = None,
+    workers: Workers = None,
+    scheduler: Scheduler = None,
+    resume: Resume = False,
     chunk_size: Annotated[
-        int | None, typer.Option("--chunk-size", help="samples per task (default: the study's)")
+        int | None, typer.Option("--chunk-size", help="Samples per task (default: the study's).")
     ] = None,
     threads: Annotated[
-        bool, typer.Option("--threads", help="local workers as threads, not processes")
+        bool, typer.Option("--threads", help="Local workers as threads, not processes.")
     ] = False,
-    progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show the progress bar")] = True,
+    progress: ShowProgress = True,
 ) -> None:
     """Monte Carlo campaign (thesis §4.2, §5.2): reference, then every test case's abstract model;
     stores x_I, x_A and d = |x_A − x_I|/|x_I| per sample, test case and metric in --out."""
     from bayesval.campaign import run_campaign
 
-    console = Console()
-    if not console.is_terminal:  # files and pipes: wide enough for full metric names
-        console.width = max(console.width, 120)
-    try:
-        ds = run_campaign(
-            study,
-            out,
-            samples=samples,
-            workers=workers,
-            scheduler=scheduler,
-            resume=resume,
-            progress=progress,
-            chunk_size=chunk_size,
-            processes=not threads,
-        )
-    except BayesvalError as exc:
-        Console(stderr=True).print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
-        raise typer.Exit(2) from None
+    with reporting(progress) as bars:
+        ds = run_campaign(study, out, samples=samples, workers=workers, scheduler=scheduler, resume=resume,
+                          progress=bars, chunk_size=chunk_size, processes=not threads)
+    console = stdout_console(120)
     for table in summary_tables(ds):
         console.print(table)
-    console.print(f"{ds.sizes['sample']} samples × {ds.sizes['test_case']} test cases stored in {out}")
+    console.print(f"{ds.sizes['sample']} samples × {ds.sizes['test_case']} test cases stored in {out}",
+                  markup=False, highlight=False)

@@ -1,17 +1,16 @@
-"""`bayesval fit DATA.csv --column d`: rank the likelihood families on one column of data (§4.3)."""
+"""`bayesval fit DATA.csv [--column d]`: rank the likelihood families on one column of data (§4.3)."""
 
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
-from bayesval.cli._app import app
+from bayesval.cli._app import command, stdout_console
+from bayesval.cli.options import Column, json_file
 from bayesval.errors import ParameterError
 
 if TYPE_CHECKING:
@@ -42,37 +41,30 @@ def ranking_table(ranking: Ranking, title: str) -> Table:
     return table
 
 
-@app.command("fit")
+@command("fit")
 def fit(
     data: Annotated[Path, typer.Argument(help="CSV file with a header line.")],
-    column: Annotated[str, typer.Option("--column", "-c", help="Column holding the observations (e.g. d).")],
+    column: Column = "d",
     rank: Annotated[str, typer.Option("--rank", help="Ranking metric: sse (Eq. 4.2), aic, bic, ks.")] = "sse",
     families: Annotated[str | None, typer.Option(
         "--families", help="Comma-separated scipy.stats names (default: all 24).")] = None,
-    json_out: Annotated[Path | None, typer.Option(
-        "--json", help="Write the rows, in rank order, as JSON.")] = None,
+    json_out: Annotated[Path | None, json_file("Write the rows, in rank order, as JSON.")] = None,
     bins: Annotated[int, typer.Option("--bins", help="Histogram bins of the SSE.")] = 100,
     time_budget: Annotated[float, typer.Option(
         "--time-budget", help="Seconds one family's fit may take.")] = 5.0,
 ) -> None:
     """Fit the likelihood families to one column of DATA by maximum likelihood and rank them."""
-    err = Console(stderr=True)
-    try:
-        # imported here: scipy.stats and the families take seconds to import, and every other
-        # command would pay for it at start-up
-        from bayesval.likelihood.data import read_column
-        from bayesval.likelihood.ranking import METRICS, rank_families
+    # imported here: scipy.stats and the families take seconds to import, and every other
+    # command would pay for it at start-up
+    from bayesval.likelihood.data import read_column
+    from bayesval.likelihood.ranking import METRICS, rank_families
 
-        if rank not in METRICS:
-            raise ParameterError("--rank", rank, f"must be one of {', '.join(METRICS)}")
-        names = None if families is None else [f.strip() for f in families.split(",") if f.strip()]
-        y = read_column(data, column)
-        ranking = rank_families(y, families=names, by=rank, time_budget=time_budget, bins=bins,
-                                source=f"{data}:{column}")
-    except ParameterError as exc:
-        err.print(f"[red]error:[/red] {exc}", markup=True, highlight=False, soft_wrap=True)
-        raise typer.Exit(code=2) from None
-    out = Console(width=None if sys.stdout.isatty() else 150)
-    out.print(ranking_table(ranking, f"Likelihood families for {data.name}:{column}"))
+    if rank not in METRICS:
+        raise ParameterError("--rank", rank, f"must be one of {', '.join(METRICS)}", "command line")
+    names = None if families is None else [f.strip() for f in families.split(",") if f.strip()]
+    y = read_column(data, column)
+    ranking = rank_families(y, families=names, by=rank, time_budget=time_budget, bins=bins,
+                            source=f"{data}:{column}")
     if json_out is not None:
         json_out.write_text(json.dumps(ranking.to_json(), indent=2) + "\n")
+    stdout_console(150).print(ranking_table(ranking, f"Likelihood families for {data.name}:{column}"))

@@ -1,54 +1,86 @@
-"""`bayesval compare`: the 90° turn for the reference and the abstract model at one payload, with the
-metrics of both and their relative difference d_x = |x_A − x_I|/x_I (thesis Eq. 4.1)."""
+"""`bayesval run STUDY.toml --out DIR`: the whole validation study, with stage-by-stage progress,
+the decision tables at the end and the path of the HTML report."""
 
 from __future__ import annotations
 
+import json
+import time
+from pathlib import Path
 from typing import Annotated
 
-import numpy as np
 import typer
-from rich.console import Console
-from rich.table import Table
 
-from bayesval.cli._app import app
-from bayesval.errors import BayesvalError
+from bayesval.cli._app import command, stdout_console
+from bayesval.cli.options import (
+    AnalysisWorkers,
+    McMethod,
+    Resume,
+    Samples,
+    Scheduler,
+    SelectLikelihood,
+    ShowProgress,
+    Workers,
+    out_folder,
+)
+from bayesval.progress import reporting
 
 
-@app.command("compare")
-def compare(
-    payload: Annotated[float, typer.Option(help="Payload fraction p in [0, 1] (0-24 t).")] = 0.0,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", help="Abstract-model override NAME=VALUE, e.g. Ccy11=10.64 (TC2).")] = None,
+def print_results(result, console) -> None:
+    """The decision tables per test case, the summary, the wall times and the output paths."""
+    from bayesval.report import tables
+    from bayesval.report.results_json import build_results
+
+    doc = json.loads(Path(result.results_path).read_text()) if result.results_path else build_results(result)
+    for tc in doc["test_cases"]:
+        console.print(tables.to_rich(tables.pe_decision_table(doc, tc)))
+        console.print(tables.to_rich(tables.mc_decision_table(doc, tc)))
+    console.print(tables.to_rich(tables.summary_table(doc)))
+    wall = doc["run"]["wall_seconds"]
+    stages = ", ".join(
+        f"{k} {wall[k]:.1f} s" for k in ("campaign", "analysis", "report", "total") if k in wall
+    )
+    console.print(f"[dim]wall time: {stages}[/]")
+    if result.report_path:
+        console.print(f"Report: [bold]{result.report_path.resolve()}[/]", highlight=False)
+        console.print(f"Results: {Path(result.results_path).resolve()}", markup=False, highlight=False)
+
+
+def run_and_print(study, out: Path, *, options, progress: bool, **run_kwargs) -> None:
+    """:func:`bayesval.study.run_study` with progress bars on stderr, then :func:`print_results`."""
+    from bayesval.study import run_study
+
+    t0 = time.perf_counter()
+    with reporting(progress) as bars:
+        # the campaign reports through the same bars (run_study hands campaign_progress to it)
+        result = run_study(study, out, options=options, progress=bars, campaign_progress=bars, **run_kwargs)
+    console = stdout_console(140)
+    print_results(result, console)
+    console.print(f"[dim]done in {time.perf_counter() - t0:.1f} s[/]")
+
+
+@command("run")
+def run(
+    study: Annotated[Path, typer.Argument(exists=True, dir_okay=False, help="Study config (TOML).")],
+    out: Annotated[Path, out_folder("Output folder (campaign data, results.json, report.html).")],
+    samples: Samples = None,
+    workers: Workers = None,
+    scheduler: Scheduler = None,
+    resume: Resume = False,
+    include_biased: Annotated[bool, typer.Option(
+        "--include-biased", help="Keep metrics with a biased statistical model in the decision.")] = False,
+    mc_method: McMethod = None,
+    draws: Annotated[int | None, typer.Option(
+        "--draws", min=50, help="NUTS draws per chain (default 1000).")] = None,
+    tune: Annotated[int | None, typer.Option(
+        "--tune", min=50, help="NUTS tuning steps per chain (default 1000).")] = None,
+    select: SelectLikelihood = "ppc",
+    analysis_workers: AnalysisWorkers = None,
+    progress: ShowProgress = True,
 ) -> None:
-    """Simulate the 90° turn with both models (the reference drives the abstract model's speed, axle
-    loads and added masses, §5.2.1) and print the metrics side by side."""
-    from bayesval.cli.simulate import _fail, check_payload, simulate_abstract_cli, simulate_reference
-    from bayesval.manoeuvres import NinetyDegreeTurn
-    from bayesval.metrics import UNITS, compute_metrics
-    from bayesval.vehicles.outputs import DEFAULT_DT
-    from bayesval.vehicles.params import parse_assignments
+    """Run a validation study end to end: campaign, likelihoods, hypothesis tests, report."""
+    from bayesval.study import AnalysisOptions
 
-    man = NinetyDegreeTurn()
-    try:
-        overrides = parse_assignments(set_)
-        p = check_payload(payload)
-        ref = simulate_reference(p, man, DEFAULT_DT, {})
-        abstract = simulate_abstract_cli(p, man, DEFAULT_DT, overrides, reference_run=ref)
-    except BayesvalError as exc:
-        _fail(exc)
-    m_ref = compute_metrics(ref, man)
-    m_abs = compute_metrics(abstract, man)
-    table = Table(title=f"90° turn, payload {p:g} ({p * 24:g} t)"
-                        + (f", abstract with {', '.join(set_)}" if set_ else ""))
-    for col, justify in (("metric", "left"), ("units", "left"), ("reference", "right"),
-                         ("abstract", "right"), ("d_x [%]", "right")):
-        table.add_column(col, justify=justify)
-    for key in m_ref.data_vars:
-        xi, xa = float(m_ref[key].values[0]), float(m_abs[key].values[0])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            d = abs(xa - xi) / abs(xi) * 100 if xi != 0 else np.nan
-        table.add_row(key, UNITS[key], f"{xi:.5g}", f"{xa:.5g}", f"{d:.2f}")
-    Console().print(table)
-    for name, run in (("reference", ref), ("abstract", abstract)):
-        if bool(run["failed"].values[0]):
-            Console(stderr=True).print(f"[yellow]{name} run failed:[/] {run['failure_reason'].values[0]}")
+    options = AnalysisOptions(exclude_biased=not include_biased, mc_method=mc_method, draws=draws, tune=tune,
+                              select=select)
+    run_and_print(study, out, options=options, progress=progress, samples=samples, workers=workers,
+                  scheduler=scheduler, resume=resume, analysis_workers=analysis_workers)

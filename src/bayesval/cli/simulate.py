@@ -1,27 +1,20 @@
-"""`bayesval simulate` (one run of either model to a CSV) and `bayesval metrics` (metrics of a run CSV)."""
+"""`bayesval simulate`: one run of either model to a CSV; the run helpers `bayesval compare` shares."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import numpy as np
 import typer
-from rich.console import Console
-from rich.table import Table
 
-from bayesval.cli._app import app
-from bayesval.errors import BayesvalError, ParameterError
+from bayesval.cli._app import command, stdout_console
+from bayesval.cli.options import Payload, SetOverrides, out_file
+from bayesval.errors import ParameterError
 from bayesval.manoeuvres import KMH, MANOEUVRES, Manoeuvre, make_manoeuvre
 from bayesval.vehicles.outputs import DEFAULT_DT
 
 MODELS = ("reference", "abstract")
-
-
-def _fail(exc: Exception) -> None:
-    Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False)
-    raise typer.Exit(code=2)
 
 
 def build_manoeuvre(name: str, steer_rad: float | None, speed_kmh: float | None,
@@ -74,91 +67,57 @@ def simulate_abstract_cli(payload: float, manoeuvre: Manoeuvre, dt: float, overr
     return simulate_abstract(params, manoeuvre, dt=dt, n_samples=1, per_sample=per_sample)
 
 
-@app.command()
+@command("simulate")
 def simulate(
-    model: Annotated[str, typer.Option(help=f"Vehicle model: {' or '.join(MODELS)}.")],
-    out: Annotated[Path, typer.Option(help="Output CSV (SI units, one row per time step).")],
+    model: Annotated[str, typer.Option("--model", help=f"Vehicle model: {' or '.join(MODELS)}.")],
+    out: Annotated[Path, out_file("Output CSV (SI units, one row per time step).")],
     manoeuvre: Annotated[str | None, typer.Option(
         help=f"One of {', '.join(MANOEUVRES)} (default ninety-degree-turn).")] = None,
     steer_rad: Annotated[float | None, typer.Option(help="Steering amplitude δ (rad).")] = None,
     speed_kmh: Annotated[float | None, typer.Option(help="Target speed (km/h).")] = None,
     duration: Annotated[float | None, typer.Option(help="Duration (s).")] = None,
-    payload: Annotated[float | None, typer.Option(
-        help="Payload fraction p in [0, 1] (0-24 t). Abstract model without --inputs-from: "
-             "p·24 t added to the semitrailer mass at its CoG, static axle loads.")] = None,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", help="Parameter override NAME=VALUE (repeatable).")] = None,
+    payload: Payload = None,
+    set_: SetOverrides = None,
     inputs_from: Annotated[Path | None, typer.Option(
         help="Reference run CSV whose speed, axle loads and added masses drive the abstract model "
              "(its manoeuvre and time step are used).")] = None,
     dt: Annotated[float | None, typer.Option(help=f"Time step in s (default {DEFAULT_DT}).")] = None,
 ) -> None:
-    """Simulate one run of the reference or the abstract model and write it to a CSV."""
+    """Simulate one run of the reference or the abstract model and write it to a CSV.
+
+    The abstract model without --inputs-from carries the payload (p · 24 t) in the semitrailer mass at
+    its CoG, with static axle loads."""
     from bayesval.vehicles.csvio import read_run_csv, write_run_csv
     from bayesval.vehicles.params import parse_assignments
 
-    try:
-        if model not in MODELS:
-            raise ParameterError("--model", model, f"choose one of {list(MODELS)}", "command line")
-        overrides = parse_assignments(set_)
-        p = check_payload(0.0 if payload is None else payload)
-        reference_run = None
-        if inputs_from is not None:
-            if model != "abstract":
-                raise ParameterError("--inputs-from", str(inputs_from),
-                                     "only the abstract model takes inputs", "command line")
-            given = [o for o, v in (("--manoeuvre", manoeuvre), ("--steer-rad", steer_rad),
-                                    ("--speed-kmh", speed_kmh), ("--duration", duration),
-                                    ("--payload", payload), ("--dt", dt)) if v is not None]
-            if given:
-                raise ParameterError(given[0], "given with --inputs-from",
-                                     "manoeuvre, payload and time step come from the reference run",
-                                     "command line")
-            reference_run, man = read_run_csv(inputs_from)
-            t = reference_run["time"].values
-            step = float(t[1] - t[0])
-        else:
-            man = build_manoeuvre(manoeuvre or "ninety-degree-turn", steer_rad, speed_kmh, duration)
-            step = DEFAULT_DT if dt is None else dt
-        if model == "reference":
-            run = simulate_reference(p, man, step, overrides)
-        else:
-            run = simulate_abstract_cli(p, man, step, overrides, reference_run)
-        write_run_csv(run, out, man)
-    except BayesvalError as exc:
-        _fail(exc)
+    if model not in MODELS:
+        raise ParameterError("--model", model, f"choose one of {list(MODELS)}", "command line")
+    overrides = parse_assignments(set_)
+    p = check_payload(0.0 if payload is None else payload)
+    reference_run = None
+    if inputs_from is not None:
+        if model != "abstract":
+            raise ParameterError("--inputs-from", str(inputs_from),
+                                 "only the abstract model takes inputs", "command line")
+        given = [o for o, v in (("--manoeuvre", manoeuvre), ("--steer-rad", steer_rad),
+                                ("--speed-kmh", speed_kmh), ("--duration", duration),
+                                ("--payload", payload), ("--dt", dt)) if v is not None]
+        if given:
+            raise ParameterError(given[0], "given with --inputs-from",
+                                 "manoeuvre, payload and time step come from the reference run",
+                                 "command line")
+        reference_run, man = read_run_csv(inputs_from)
+        t = reference_run["time"].values
+        step = float(t[1] - t[0])
+    else:
+        man = build_manoeuvre(manoeuvre or "ninety-degree-turn", steer_rad, speed_kmh, duration)
+        step = DEFAULT_DT if dt is None else dt
+    if model == "reference":
+        run = simulate_reference(p, man, step, overrides)
+    else:
+        run = simulate_abstract_cli(p, man, step, overrides, reference_run)
+    write_run_csv(run, out, man)
     msg = f"wrote {out} ({run.sizes['time']} steps, model {model})"
     if bool(run["failed"].any()):
         msg += f" - sample failed: {run['failure_reason'].values[0]}"
-    Console().print(msg, highlight=False)
-
-
-@app.command()
-def metrics(
-    run_csv: Annotated[Path, typer.Argument(
-        metavar="RUN.csv", help="A run CSV written by `bayesval simulate`.")],
-    json_out: Annotated[Path | None, typer.Option(
-        "--json", help="Write {metric key: value} (SI units) here.")] = None,
-) -> None:
-    """Print the performance metrics of one run (thesis §3.3) and optionally write them as JSON."""
-    from bayesval.metrics import UNITS, compute_metrics
-    from bayesval.vehicles.csvio import read_run_csv
-
-    try:
-        run, man = read_run_csv(run_csv)
-    except BayesvalError as exc:
-        _fail(exc)
-    m = compute_metrics(run, man)
-    n = run.sizes["sample"]
-    table = Table(title=f"metrics of {run_csv.name} ({run.attrs.get('model') or 'run'}, {man.name})")
-    table.add_column("metric")
-    table.add_column("units")
-    for i in range(n):
-        table.add_column("value" if n == 1 else f"sample {i}", justify="right")
-    for key in m.data_vars:
-        table.add_row(key, UNITS[key], *(f"{float(m[key].values[i]):.6g}" for i in range(n)))
-    Console().print(table)
-    if json_out is not None:
-        values = {k: (float(m[k].values[0]) if n == 1 else [float(x) for x in m[k].values])
-                  for k in m.data_vars}
-        json_out.write_text(json.dumps(values, indent=2, allow_nan=True) + "\n", encoding="utf-8")
+    stdout_console().print(msg, markup=False, highlight=False)

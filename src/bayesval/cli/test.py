@@ -1,4 +1,4 @@
-"""`bayesval test DATA.csv --column d --family NAME --eps E`: the Bayesian interval hypothesis tests
+"""`bayesval test DATA.csv [--column d] --family NAME --eps E`: the Bayesian interval hypothesis tests
 of one metric — parameter estimation (HDI vs ROPE, §4.4), model comparison (B01, κ, §4.5) and the
 posterior predictive check (Eq. 2.5) — printed as a decision table, optionally written as JSON."""
 
@@ -9,9 +9,11 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 
-from bayesval.cli._app import app
-from bayesval.errors import BayesvalError
+from bayesval.cli._app import command, stdout_console
+from bayesval.cli.options import Column, McMethod, Seed, check_mc_method, checked_by, json_file
+from bayesval.errors import ParameterError
 
 
 def run_tests(y, family: str, eps: float, method: str = "default", prior_h0: float = 0.5,
@@ -49,40 +51,37 @@ def _table(out: dict):
     return t
 
 
-@app.command("test")
+@command("test")
 def test(
     data: Annotated[Path, typer.Argument(help="CSV file with a header line.")],
-    family: Annotated[str, typer.Option(help="Likelihood family (scipy.stats name, e.g. beta).")],
-    eps: Annotated[float, typer.Option(help="Upper limit ε of the ROPE [0, ε] (Table 5.4).")],
-    column: Annotated[str, typer.Option(help="Column holding the relative differences d.")] = "d",
-    method: Annotated[str, typer.Option(help="Model comparison: default (exact integration) or "
-                                              "model-index (the thesis's hierarchical model).")] = "default",
-    prior_h0: Annotated[float, typer.Option(help="Prior probability of H0.")] = 0.5,
-    threshold: Annotated[float, typer.Option(help="κ needed for 'valid' (§4.5).")] = 0.9,
-    seed: Annotated[int | None, typer.Option(help="Random seed.")] = None,
-    json_out: Annotated[Path | None, typer.Option("--json", help="Write the results as JSON here.")] = None,
+    family: Annotated[str, typer.Option("--family", help="Likelihood family (scipy.stats name, e.g. beta).")],
+    eps: Annotated[float, typer.Option("--eps", help="Upper limit ε of the ROPE [0, ε] (Table 5.4).")],
+    column: Column = "d",
+    mc_method: McMethod = None,
+    method: Annotated[str | None, typer.Option(
+        "--method", hidden=True, callback=checked_by(check_mc_method), help="Old name of --mc-method."
+    )] = None,
+    prior_h0: Annotated[float, typer.Option("--prior-h0", help="Prior probability of H0.")] = 0.5,
+    threshold: Annotated[float, typer.Option("--threshold", help="κ needed for 'valid' (§4.5).")] = 0.9,
+    seed: Seed = None,
+    json_out: Annotated[Path | None, json_file("Write the results as JSON here.")] = None,
 ) -> None:
     """Bayesian interval hypothesis tests of H0: θ_l ≤ ε for the data in one CSV column."""
-    from rich.console import Console
-
     from bayesval.likelihood.data import read_column
 
-    console = Console()
-    try:
-        if method not in ("default", "model-index"):
-            from bayesval.errors import ParameterError
-
-            raise ParameterError("--method", method, "must be 'default' or 'model-index'", "command line")
-        y = read_column(data, column)
-        out = run_tests(y, family, eps, method, prior_h0, threshold, seed, source=f"{data}:{column}")
-    except BayesvalError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    if method is not None and mc_method is not None and method != mc_method:
+        raise ParameterError("--method", method, f"is the old name of --mc-method, given as {mc_method!r}; "
+                             "give one of them", "command line")
+    y = read_column(data, column)
+    out = run_tests(y, family, eps, mc_method or method or "default", prior_h0, threshold, seed,
+                    source=f"{data}:{column}")
+    if json_out is not None:
+        json_out.write_text(json.dumps(out, indent=2))
+    console = stdout_console()
     console.print(_table(out))
     for section in ("parameter_estimation", "model_comparison"):
         for w in out[section]["warnings"]:
-            console.print(f"[yellow]warning ({section.replace('_', ' ')}):[/yellow] {w}")
-    console.print(out["ppc"]["note"])
+            console.print(f"[yellow]warning ({section.replace('_', ' ')}):[/yellow] {escape(str(w))}")
+    console.print(out["ppc"]["note"], markup=False, highlight=False)
     if json_out is not None:
-        json_out.write_text(json.dumps(out, indent=2))
-        console.print(f"wrote {json_out}")
+        console.print(f"wrote {json_out}", markup=False, highlight=False)
