@@ -61,6 +61,7 @@ BAD_VALUES = {
     "demo": [
         (["--out", "{tmp}/demo", "--select-likelihood", "best"], ["select", "best"]),
         (["--out", "{plain}/demo"], ["--out", "plain.txt"]),
+        (["--out", "{tmp}/demo", "-j", "-1"], ["workers", "-1", "--analysis-workers"]),
     ],
     "fit": [
         (["{data}", "--rank", "r2"], ["--rank", "r2"]),

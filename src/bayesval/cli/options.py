@@ -78,6 +78,15 @@ def check_mc_method(method: str | None, option: str = "--mc-method") -> str | No
     return method
 
 
+def check_analysis_workers(workers: int | None, option: str = "--analysis-workers") -> int | None:
+    """``workers`` is a process count for :mod:`bayesval.parallel` (checked before the campaign runs,
+    which comes before the analyses that use it)."""
+    from bayesval.parallel import resolve_workers
+
+    resolve_workers(workers, source=option)
+    return workers
+
+
 def checked_by(check):
     """A typer callback running ``check(value, option name)`` when the command line is read."""
 
@@ -114,7 +123,7 @@ Scheduler = Annotated[str | None, typer.Option("--scheduler", help="Existing Das
 Resume = Annotated[bool, typer.Option("--resume", help="Finish an interrupted campaign in --out.")]
 ShowProgress = Annotated[bool, typer.Option("--progress/--no-progress", help="Progress bars on stderr.")]
 AnalysisWorkers = Annotated[int | None, typer.Option(
-    "--analysis-workers", "-j",
+    "--analysis-workers", "-j", callback=checked_by(check_analysis_workers),
     help="Processes for the analyses and figures (default: one per core; 0: in this process).")]
 SelectLikelihood = Annotated[str, typer.Option(
     "--select-likelihood",
