@@ -59,3 +59,11 @@ def test_only_the_command_line_and_the_study_runner_import_the_report():
                         if any(m.startswith("bayesval.report") for m in _imports(p))})
     assert [f for f in importers if not any(f == a or f.startswith(a + "/") for a in allowed)] == []
 
+
+
+def test_no_rich_in_the_library_below_the_command_line():
+    """Only the command line, the terminal tables and the one progress renderer use rich."""
+    users = [p.relative_to(SRC).as_posix() for p in SRC.rglob("*.py")
+             if not p.relative_to(SRC).as_posix().startswith(("cli/", "report/tables.py", "progress.py"))
+             and ("import rich" in p.read_text() or "from rich" in p.read_text())]
+    assert users == []

@@ -30,6 +30,10 @@ class ParameterError(BayesvalError, ValueError):
         where = f" (in {source})" if source else ""
         super().__init__(f"{field} = {value!r}{where}: {reason}")
 
+    def __reduce__(self):
+        """Rebuilt from its fields, so that an error raised in a worker process arrives intact."""
+        return (type(self), (self.field, self.value, self.reason, self.source))
+
 
 class SimulationError(BayesvalError, RuntimeError):
     """A simulation could not be run at all (for single diverged samples see the result's flags)."""

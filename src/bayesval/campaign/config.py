@@ -45,6 +45,9 @@ class StudyConfigError(ParameterError):
         self.line = line
         super().__init__(field, value, reason, f"{file}, line {line}" if line else file)
 
+    def __reduce__(self):
+        return (type(self), (self.field, self.value, self.reason, self.file, self.line))
+
 
 # --------------------------------------------------------------------------------------------- schema
 class _Strict(BaseModel):

@@ -85,7 +85,6 @@ def run_study(
     resume: bool = False,
     options: AnalysisOptions | None = None,
     progress: Progress | None = None,
-    campaign_progress: bool = False,
     report: bool = True,
     analysis_workers: int | None = None,
 ) -> StudyResult:
@@ -100,6 +99,8 @@ def run_study(
         ``results.json``, ``report.html``.
     samples, workers, scheduler, resume:
         Passed to the campaign (§5.2.1; Dask execution and resumable storage).
+    progress:
+        Told of the stages ``campaign``, ``analysis`` and ``report`` (:mod:`bayesval.progress`).
     analysis_workers:
         Processes for the per-metric analyses and the report's figures (:mod:`bayesval.parallel`;
         ``None``: one per core, ``0``/``1``: in this process). The numbers do not depend on it.
@@ -123,11 +124,9 @@ def run_study(
     timings["config"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    progress.start("campaign", samples or info.samples)
     campaign = run_campaign(study, out / "campaign", samples=samples, workers=workers, scheduler=scheduler,
-                            resume=resume, progress=campaign_progress)
+                            resume=resume, progress=progress)
     timings["campaign"] = time.perf_counter() - t
-    progress.finish("campaign", timings["campaign"])
 
     n_tasks = len(info.test_cases) * len(info.metrics)
     n_workers = resolve_workers(analysis_workers, n_tasks)
