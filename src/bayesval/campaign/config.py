@@ -84,9 +84,29 @@ class TestCaseSpec(_Strict):
 
 
 class MetricSpec(_Strict):
-    """A metric to compare and its limit ε as a fraction (Table 5.4: 6 % → 0.06)."""
+    """A metric to compare, its limit ε as a fraction (Table 5.4: 6 % → 0.06) and, optionally, the
+    functional of d its decision is made on (``[analysis] functional`` when not given)."""
 
     epsilon: float = Field(gt=0, le=1)
+    functional: str | None = None
+
+
+class AnalysisSpec(_Strict):
+    """How the study decides (checked by :class:`bayesval.study.AnalysisOptions`, which names the line).
+
+    ``functional``: the functional of d each metric's decision is made on (``coverage``, ``mean``,
+    ``median``, ``quantile:q``, ``location``); ``coverage``: c of H0: P(d ≤ ε) ≥ c; ``family``: the
+    inference that decides (``none``: family-free Bayesian bootstrap, ``auto``: averaged over the
+    best-ranked families, or a scipy.stats family name); ``rule = "thesis"`` makes the thesis's test on
+    the chosen family's location parameter decide, with the thesis's priors; ``priors`` the nuisance
+    priors of the family-based tests (``default`` or ``thesis``, Eq. 5.2/5.3)."""
+
+    functional: str = "coverage"
+    coverage: float = 0.95
+    family: str = "none"
+    rule: str = "functional"
+    priors: str = "default"
+    top_families: int = 5
 
 
 class ReferenceSpec(_Strict):
@@ -143,6 +163,7 @@ class StudySpec(_Strict):
     metrics: dict[str, MetricSpec] = Field(min_length=1)
     differences: DifferencesSpec = Field(default_factory=DifferencesSpec)
     timeseries: TimeseriesSpec = Field(default_factory=TimeseriesSpec)
+    analysis: AnalysisSpec = Field(default_factory=AnalysisSpec)
 
 
 # --------------------------------------------------------------------------------------- the study
@@ -298,10 +319,12 @@ class Study:
         return Study(spec, self.source, self.base_dir, self._lines)
 
     def fingerprint(self) -> str:
-        """SHA-256 of everything that determines the numbers: the study (all but ``samples``/
-        ``chunk_size``) and the source code of the models, metrics and campaign (so ``--resume``
-        never mixes chunks computed by another version of the physics)."""
-        payload = self.spec.model_dump_json(exclude={"samples", "chunk_size", "description"})
+        """SHA-256 of everything that determines the numbers: the study (all but ``samples``,
+        ``chunk_size`` and the statistics of ``[analysis]``) and the source code of the models, metrics
+        and campaign (so ``--resume`` never mixes chunks computed by another version of the physics)."""
+        skip = {"samples": True, "chunk_size": True, "description": True, "analysis": True,
+                "metrics": {"__all__": {"functional"}}}
+        payload = self.spec.model_dump_json(exclude=skip)
         return hashlib.sha256((payload + code_fingerprint()).encode()).hexdigest()
 
     def __repr__(self) -> str:
