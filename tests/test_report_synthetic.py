@@ -315,3 +315,10 @@ def test_ranking_table_marks_the_chosen_and_the_passed_over_families():
     m = MetricRecord("TC1", "m", "m", 0.06, DataSummary.of(np.ones(3), np.ones(3, bool)), likelihood=lik)
     names = [r[0] for r in tables.ranking_table(TestCaseRecord("TC1", "", {}, {"m": m}), "m").rows]
     assert names == ["uniform (passed over: PPC)", "norm (chosen)", "t"]
+
+
+def test_the_uncertain_table_shows_the_whole_distribution(synthetic):
+    rows = tables.uncertain_table(synthetic).rows
+    assert rows == [["payload_fraction", "uniform(loc=0, scale=1)"]]
+    assert tables.distribution_text({"distribution": "beta", "args": [2.0, 5.0], "loc": 0.6, "scale": 0.4}) \
+        == "beta(2, 5, loc=0.6, scale=0.4)"

@@ -85,11 +85,18 @@ def limits_table(result: StudyResult) -> Table:
     return Table("Maximum allowed relative difference (Table 5.4)", ["Metric", "Key", "Limit ε"], rows)
 
 
+def distribution_text(spec: dict) -> str:
+    """A study file's distribution as scipy spells it: ``uniform(loc=0.6, scale=0.4)``."""
+    args = [fmt(a, 6) for a in spec.get("args") or []]
+    args += [f"{k}={fmt(spec[k], 6)}" for k in ("loc", "scale") if spec.get(k) is not None]
+    return f"{spec.get('distribution')}({', '.join(args)})"
+
+
 def uncertain_table(result: StudyResult) -> Table:
     """The uncertain parameters of the reference model and their distributions (§5.2.1)."""
-    rows = [[name, str(spec.get("distribution")), "" if spec.get("args") is None else fmt(spec.get("args"))]
-            for name, spec in result.info.uncertain.items()]
-    return Table("Uncertain parameters (Fig. 5.2)", ["Parameter", "Distribution", "Arguments"], rows)
+    rows = [[name, distribution_text(spec)] for name, spec in result.info.uncertain.items()]
+    return Table("Uncertain parameters (Fig. 5.2), scipy.stats distributions", ["Parameter", "Distribution"],
+                 rows)
 
 
 # ----- per test case ------------------------------------------------------------------------
