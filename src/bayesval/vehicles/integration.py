@@ -10,7 +10,9 @@ right-hand side at t_k, t_k + h/2 (twice) and t_k + h, so every input signal is 
   interpolated (:func:`to_stage_grid`), and their time derivative is the slope of that interpolant
   (:func:`stage_slopes`).
 
-:func:`rk4_combine` is the final RK4 update, compiled so the per-sample loops of the models can call it.
+:func:`make_rk4` builds the one compiled RK4 time loop both models integrate with (stages, update by
+:func:`rk4_combine`, divergence check, the model's own failure check), around the model's right-hand
+side and output writer.
 """
 
 from __future__ import annotations
@@ -57,3 +59,72 @@ def rk4_combine(y: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k
     """out = y + h/6 · (k1 + 2 k2 + 2 k3 + k4) (classical RK4 update); ``out`` may alias ``y``."""
     for j in range(y.size):
         out[j] = y[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+#: failure code of a sample whose state became non-finite (NaN/inf); a model's own codes are larger.
+NONFINITE = 1
+
+
+def make_rk4(rhs, observe, check):
+    """Compile the fixed-step classical RK4 driver of one model, for one sample at a time.
+
+    The model supplies three compiled (``numba.njit``) functions. ``a0 … a9`` are the model's own
+    arguments (its parameter row, inputs on the stage grid, output arrays, scratch, sample index),
+    which the driver hands on unchanged:
+
+    - ``rhs(y, j, dy, aux, a0, …, a9)``: writes dx/dt at state ``y`` and stage-grid index ``j``
+      (2k ↔ t_k, 2k + 1 ↔ t_k + h/2, see :func:`stage_times`) into ``dy``; ``aux`` receives what
+      the model derives at that state (accelerations, load transfer, …);
+    - ``observe(k, y, aux, a0, …, a9)``: records grid point t_k from its state and the ``aux`` of
+      the first stage there;
+    - ``check(y, a0, …, a9) -> int``: 0 while the state is admissible, else the model's failure
+      code (> :data:`NONFINITE`).
+
+    The returned ``integrate(y, h, n_t, aux, a0, …, a9) -> (code, step)`` advances ``y`` (the state
+    at t_0, updated in place) over the grid t_0 … t_{n_t − 1} with step ``h`` [s] and observes every
+    grid point. It stops at the first step whose result is non-finite (code :data:`NONFINITE`) or
+    fails ``check``, and returns that code and the index of the first grid point not observed;
+    (0, -1) when every point was observed. Stages: k1 = f(t_k, y), k2 = f(t_k + h/2, y + h/2 k1),
+    k3 = f(t_k + h/2, y + h/2 k2), k4 = f(t_k + h, y + h k3), then :func:`rk4_combine`.
+
+    Each model binds its driver once at import and calls it from its own cached ``prange`` kernel:
+    a function passed as an argument would defeat numba's on-disk cache. The model's data travel as
+    ten separate arguments rather than one tuple because numba reference-counts every array taken
+    out of a tuple, which made the abstract model's integration 2.4 times slower.
+    """
+
+    @njit(error_model="numpy")
+    def integrate(y, h, n_t, aux, a0, a1, a2, a3, a4, a5, a6, a7, a8, a9):
+        n = y.size
+        ys = np.empty(n)
+        k1 = np.empty(n)
+        k2 = np.empty(n)
+        k3 = np.empty(n)
+        k4 = np.empty(n)
+        for k in range(n_t):
+            j = 2 * k
+            rhs(y, j, k1, aux, a0, a1, a2, a3, a4, a5, a6, a7, a8, a9)
+            observe(k, y, aux, a0, a1, a2, a3, a4, a5, a6, a7, a8, a9)
+            if k == n_t - 1:
+                break
+            for a in range(n):
+                ys[a] = y[a] + 0.5 * h * k1[a]
+            rhs(ys, j + 1, k2, aux, a0, a1, a2, a3, a4, a5, a6, a7, a8, a9)
+            for a in range(n):
+                ys[a] = y[a] + 0.5 * h * k2[a]
+            rhs(ys, j + 1, k3, aux, a0, a1, a2, a3, a4, a5, a6, a7, a8, a9)
+            for a in range(n):
+                ys[a] = y[a] + h * k3[a]
+            rhs(ys, j + 2, k4, aux, a0, a1, a2, a3, a4, a5, a6, a7, a8, a9)
+            rk4_combine(y, k1, k2, k3, k4, h, y)
+            code = 0
+            for a in range(n):
+                if not np.isfinite(y[a]):
+                    code = NONFINITE
+            if code == 0:
+                code = check(y, a0, a1, a2, a3, a4, a5, a6, a7, a8, a9)
+            if code != 0:
+                return code, k + 1
+        return 0, -1
+
+    return integrate

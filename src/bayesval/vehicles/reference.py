@@ -39,6 +39,7 @@ from numba import njit, prange
 
 from bayesval.errors import ParameterError
 from bayesval.manoeuvres import Manoeuvre
+from bayesval.vehicles.integration import NONFINITE, make_rk4
 from bayesval.vehicles.outputs import AXLES, DEFAULT_DT, make_dataset
 from bayesval.vehicles.params import G
 from bayesval.vehicles.reference_params import ReferenceParams
@@ -95,8 +96,9 @@ TIME_VARS: dict[str, tuple[str, str]] = {
     "ltr2": ("1", "semitrailer lateral load-transfer ratio sum(Fz_right - Fz_left) / sum(Fz)"),
 }
 N_OUT = len(TIME_VARS)
-FAIL_REASONS = {1: "non-finite state (integration diverged)",
-                2: "rolled over: |roll angle| exceeded roll_limit"}
+ROLLED_OVER = 2  # failure code: |roll angle| beyond roll_limit
+FAIL_REASONS = {NONFINITE: "non-finite state (integration diverged)",
+                ROLLED_OVER: "rolled over: |roll angle| exceeded roll_limit"}
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -401,60 +403,52 @@ def _write(out, i, k, x, delta, aux, geo):
     out[15, i, k] = aux[3]
 
 
+@njit(cache=True, error_model="numpy")
+def _stage_rhs(x, j, dx, aux, p, steer, vref, tp, flags, work, out, i, geo, lift_step):
+    """:func:`rhs_work_nb` at stage-grid index ``j`` for the RK4 driver (arguments after ``aux`` as
+    in :func:`simulate_batch_nb`, for sample ``i``; ``work`` is its scratch)."""
+    rhs_work_nb(x, steer[j], vref, p, tp, flags, dx, aux, work)
+
+
+@njit(cache=True, error_model="numpy")
+def _observe(k, x, aux, p, steer, vref, tp, flags, work, out, i, geo, lift_step):
+    """Outputs at grid point ``k``, and the first grid point at which a wheel lifts."""
+    _write(out, i, k, x, steer[2 * k], aux, geo)
+    if aux[4] > 0.0 and lift_step[i] < 0:
+        lift_step[i] = k
+
+
+@njit(cache=True, error_model="numpy")
+def _check(x, p, steer, vref, tp, flags, work, out, i, geo, lift_step):
+    """Roll-over: |roll angle| of either unit beyond ``roll_limit``."""
+    roll_limit = p[GB + G_ROLL_LIMIT]
+    return ROLLED_OVER if abs(x[IPH1]) > roll_limit or abs(x[IPH2]) > roll_limit else 0
+
+
+_rk4 = make_rk4(_stage_rhs, _observe, _check)
+
+
+@njit(cache=True, error_model="numpy")
+def _integrate_one(i, x0, p, steer_half, dt, vref, tp, flags, geo, out, lift_step):
+    """RK4 for sample ``i`` from ``x0``; returns the failure code and the first grid point not
+    reached. The state and scratch are allocated here, not in the ``prange`` body: numba hoists
+    allocations out of a parallel loop and shares them between threads."""
+    return _rk4(x0.copy(), dt, out.shape[2], np.empty(5), p, steer_half, vref, tp, flags, np.empty(N_WORK),
+                out, i, geo, lift_step)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def simulate_batch_nb(P, x0, steer_half, dt, vref, tp, flags, geo, out, fail_code, fail_time, lift_time):
-    """RK4 over all samples (``prange``); ``steer_half`` holds delta at t = 0, dt/2, dt, …"""
-    n = P.shape[0]
-    n_steps = (steer_half.shape[0] - 1) // 2
-    for i in prange(n):
-        p = P[i]
-        x = x0[i].copy()
-        k1 = np.empty(N_STATE)
-        k2 = np.empty(N_STATE)
-        k3 = np.empty(N_STATE)
-        k4 = np.empty(N_STATE)
-        xt = np.empty(N_STATE)
-        aux = np.empty(5)
-        scratch = np.empty(5)
-        work = np.empty(N_WORK)
-        roll_limit = p[GB + G_ROLL_LIMIT]
-        failed_at = -1
-        for k in range(n_steps):
-            rhs_work_nb(x, steer_half[2 * k], vref, p, tp, flags, k1, aux, work)
-            _write(out, i, k, x, steer_half[2 * k], aux, geo)
-            if aux[4] > 0.0 and math.isnan(lift_time[i]):
-                lift_time[i] = k * dt
-            for m in range(N_STATE):
-                xt[m] = x[m] + 0.5 * dt * k1[m]
-            rhs_work_nb(xt, steer_half[2 * k + 1], vref, p, tp, flags, k2, scratch, work)
-            for m in range(N_STATE):
-                xt[m] = x[m] + 0.5 * dt * k2[m]
-            rhs_work_nb(xt, steer_half[2 * k + 1], vref, p, tp, flags, k3, scratch, work)
-            for m in range(N_STATE):
-                xt[m] = x[m] + dt * k3[m]
-            rhs_work_nb(xt, steer_half[2 * k + 2], vref, p, tp, flags, k4, scratch, work)
-            ok = True
-            for m in range(N_STATE):
-                x[m] += dt / 6.0 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
-                if not math.isfinite(x[m]):
-                    ok = False
-            if not ok:
-                fail_code[i] = 1
-            elif abs(x[IPH1]) > roll_limit or abs(x[IPH2]) > roll_limit:
-                fail_code[i] = 2
-            if fail_code[i] != 0:
-                fail_time[i] = (k + 1) * dt
-                failed_at = k + 1
-                break
-        if failed_at < 0:
-            rhs_work_nb(x, steer_half[2 * n_steps], vref, p, tp, flags, k1, aux, work)
-            _write(out, i, n_steps, x, steer_half[2 * n_steps], aux, geo)
-            if aux[4] > 0.0 and math.isnan(lift_time[i]):
-                lift_time[i] = n_steps * dt
-        else:
-            for k in range(failed_at, n_steps + 1):
-                for v in range(out.shape[0]):
-                    out[v, i, k] = np.nan
+def simulate_batch_nb(P, x0, steer_half, dt, vref, tp, flags, geo, out, fail_code, fail_step, lift_step):
+    """RK4 (:func:`bayesval.vehicles.integration.make_rk4`) over all samples (``prange``);
+    ``steer_half`` holds delta on the stage grid t = 0, dt/2, dt, …; fail_code, fail_step and
+    lift_step (n,) receive the failure flags and the first grid point with a lifted wheel (-1: none)."""
+    for i in prange(P.shape[0]):
+        ii = np.int64(i)  # prange indices are unsigned; mixing with signed ints would give floats
+        code, step = _integrate_one(ii, x0[ii], P[ii], steer_half, dt, vref, tp, flags, geo, out, lift_step)
+        if code != 0:
+            fail_code[ii] = code
+            fail_step[ii] = step
+            out[:, ii, step:] = np.nan
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -664,10 +658,12 @@ class ReferenceModel:
         x0 = self.initial_state(P, manoeuvre.speed)
         out = np.empty((N_OUT, n, t.size))
         fail_code = np.zeros(n, np.int64)
-        fail_time = np.full(n, np.nan)
-        lift_time = np.full(n, np.nan)
+        fail_step = np.full(n, -1, np.int64)
+        lift_step = np.full(n, -1, np.int64)
         simulate_batch_nb(P, x0, steer_half, float(dt), float(manoeuvre.speed), self._tp, self._flags,
-                          self._geo, out, fail_code, fail_time, lift_time)
+                          self._geo, out, fail_code, fail_step, lift_step)
+        fail_time = fail_step * float(dt)
+        lift_time = np.where(lift_step >= 0, lift_step * float(dt), np.nan)
         data = {name: out[k] for k, name in enumerate(TIME_VARS)}
         after_failure = np.isnan(out[0])
         for j, a in enumerate(AXLES):

@@ -61,7 +61,7 @@ from numba import njit, prange
 from bayesval.errors import ParameterError
 from bayesval.manoeuvres import Manoeuvre
 from bayesval.vehicles.inputs import DriveInputs
-from bayesval.vehicles.integration import rk4_combine, stage_slopes, stage_times, to_stage_grid
+from bayesval.vehicles.integration import NONFINITE, make_rk4, stage_slopes, stage_times, to_stage_grid
 from bayesval.vehicles.outputs import AXLES, DEFAULT_DT, make_dataset
 from bayesval.vehicles.params import AbstractParams, G
 from bayesval.vehicles.tyres import cos_nb, sin_nb
@@ -75,7 +75,9 @@ _N_STATE = 7
 # kernel output rows
 _OUT = ("yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation",
         "x_front_axle", "y_front_axle", "x_rear_axle", "y_rear_axle")
-_FAIL_REASONS = {1: "state became non-finite", 2: "articulation angle exceeded 90 deg (jackknife)"}
+JACKKNIFE = 2  # failure code: articulation beyond 90 deg
+_FAIL_REASONS = {NONFINITE: "state became non-finite",
+                 JACKKNIFE: "articulation angle exceeded 90 deg (jackknife)"}
 # fast-math flags that keep IEEE NaN/inf semantics (no 'nnan'/'ninf'): the divergence check relies
 # on non-finite values propagating through the right-hand side
 _SAFE_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -209,9 +211,50 @@ def _write_outputs(out, i, k, y, ay1, ay2, p):
     out[8, i, k] = yc - (p[10] + p[8]) * sin_nb(psi2)
 
 
+@njit(cache=True, error_model="numpy")
+def _stage_rhs(y, j, dy, aux, p, steer, cos_steer, vx, dvx, fz, ma, fzs, out, i):
+    """Eq. 3.19 at stage-grid index ``j`` for the RK4 driver; ``aux`` receives (ay1, ay2) [m/s²].
+
+    Arguments after ``aux`` as in :func:`_integrate`, for sample ``i``; inputs constant in time have
+    one column; ``fzs`` (5,) is scratch for the axle loads.
+    """
+    jv = min(j, vx.shape[0] - 1)
+    jz = min(j, fz.shape[1] - 1)
+    fzs[0] = fz[0, jz]  # written out: measurably faster than a loop in this hot path
+    fzs[1] = fz[1, jz]
+    fzs[2] = fz[2, jz]
+    fzs[3] = fz[3, jz]
+    fzs[4] = fz[4, jz]
+    aux[0], aux[1] = _rhs(y, steer[j], cos_steer[j], vx[jv], dvx[jv], fzs, p, ma, dy)
+
+
+@njit(cache=True, error_model="numpy")
+def _observe(k, y, aux, p, steer, cos_steer, vx, dvx, fz, ma, fzs, out, i):
+    _write_outputs(out, i, k, y, aux[0], aux[1], p)
+
+
+@njit(cache=True, error_model="numpy")
+def _check(y, p, steer, cos_steer, vx, dvx, fz, ma, fzs, out, i):
+    """Jackknife: |articulation| beyond 90 deg leaves the model's validity."""
+    return JACKKNIFE if abs(y[5]) > 0.5 * np.pi else 0
+
+
+_rk4 = make_rk4(_stage_rhs, _observe, _check)
+
+
+@njit(cache=True, error_model="numpy")
+def _integrate_one(i, p, steer, cos_steer, vx, dvx, fz, ma, h, out):
+    """RK4 for sample ``i`` from rest (vx, dvx (M|1,), fz (5, M|1) of this sample); returns the
+    failure code and the first grid point not reached. The state and scratch are allocated here, not
+    in the ``prange`` body: numba hoists allocations out of a parallel loop and shares them between
+    threads."""
+    return _rk4(np.zeros(_N_STATE), h, out.shape[2], np.empty(2), p, steer, cos_steer, vx, dvx, fz, ma,
+                np.empty(5), out, i)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def _integrate(params, steer, cos_steer, vx, dvx, fz, madd, h, out, fail_code, fail_step):
-    """RK4 over samples in parallel.
+    """RK4 (:func:`bayesval.vehicles.integration.make_rk4`) over samples in parallel.
 
     params (n|1, 18) from :func:`kernel_params`; steer, cos_steer (M,): δ and cos δ on the stage grid
     (M = 2N + 1);
@@ -221,64 +264,13 @@ def _integrate(params, steer, cos_steer, vx, dvx, fz, madd, h, out, fail_code, f
     n = out.shape[1]
     for i in prange(n):
         ii = np.int64(i)  # prange indices are unsigned; mixing with signed ints would give floats
-        _integrate_one(ii, params[min(ii, params.shape[0] - 1)], steer, cos_steer,
-                       vx[min(ii, vx.shape[0] - 1)], dvx[min(ii, dvx.shape[0] - 1)],
-                       fz[min(ii, fz.shape[0] - 1)], madd[min(ii, madd.shape[0] - 1)], h, out,
-                       fail_code, fail_step)
-
-
-@njit(cache=True, error_model="numpy")
-def _integrate_one(i, p, steer, cos_steer, vx, dvx, fz, ma, h, out, fail_code, fail_step):
-    """RK4 for sample ``i`` (vx, dvx (M,), fz (5, M) of this sample); see :func:`_integrate`."""
-    n_t = out.shape[2]
-    tv = 1 if vx.shape[0] > 1 else 0  # inputs constant in time are passed with one column
-    tz = 1 if fz.shape[1] > 1 else 0
-    y = np.zeros(_N_STATE)
-    ys = np.empty(_N_STATE)
-    k1 = np.empty(_N_STATE)
-    k2 = np.empty(_N_STATE)
-    k3 = np.empty(_N_STATE)
-    k4 = np.empty(_N_STATE)
-    fzs = np.empty(5)
-    failed_at = -1
-    for k in range(n_t):
-        j = 2 * k
-        for a in range(5):
-            fzs[a] = fz[a, j * tz]
-        ay1, ay2 = _rhs(y, steer[j], cos_steer[j], vx[j * tv], dvx[j * tv], fzs, p, ma, k1)
-        _write_outputs(out, i, k, y, ay1, ay2, p)
-        if k == n_t - 1:
-            break
-        for a in range(5):
-            fzs[a] = fz[a, (j + 1) * tz]
-        for a in range(_N_STATE):
-            ys[a] = y[a] + 0.5 * h * k1[a]
-        _rhs(ys, steer[j + 1], cos_steer[j + 1], vx[(j + 1) * tv], dvx[(j + 1) * tv], fzs, p, ma, k2)
-        for a in range(_N_STATE):
-            ys[a] = y[a] + 0.5 * h * k2[a]
-        _rhs(ys, steer[j + 1], cos_steer[j + 1], vx[(j + 1) * tv], dvx[(j + 1) * tv], fzs, p, ma, k3)
-        for a in range(5):
-            fzs[a] = fz[a, (j + 2) * tz]
-        for a in range(_N_STATE):
-            ys[a] = y[a] + h * k3[a]
-        _rhs(ys, steer[j + 2], cos_steer[j + 2], vx[(j + 2) * tv], dvx[(j + 2) * tv], fzs, p, ma, k4)
-        rk4_combine(y, k1, k2, k3, k4, h, y)
-        finite = True
-        for a in range(_N_STATE):
-            if not np.isfinite(y[a]):
-                finite = False
-        if not finite:
-            fail_code[i] = 1
-            failed_at = k + 1
-        elif abs(y[5]) > 0.5 * np.pi:
-            fail_code[i] = 2
-            failed_at = k + 1
-        if failed_at >= 0:
-            fail_step[i] = failed_at
-            for kk in range(failed_at, n_t):
-                for r in range(out.shape[0]):
-                    out[r, i, kk] = np.nan
-            break
+        code, step = _integrate_one(ii, params[min(ii, params.shape[0] - 1)], steer, cos_steer,
+                                    vx[min(ii, vx.shape[0] - 1)], dvx[min(ii, dvx.shape[0] - 1)],
+                                    fz[min(ii, fz.shape[0] - 1)], madd[min(ii, madd.shape[0] - 1)], h, out)
+        if code != 0:
+            fail_code[ii] = code
+            fail_step[ii] = step
+            out[:, ii, step:] = np.nan
 
 
 # ---------------------------------------------------------------------------------------------
