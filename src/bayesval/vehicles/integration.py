@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from bayesval.errors import ParameterError
+
 
 def stage_times(t: np.ndarray) -> np.ndarray:
     """The RK4 stage grid (2N + 1,) [s] of a uniform grid ``t`` (N + 1,) [s]."""
@@ -28,6 +30,17 @@ def stage_times(t: np.ndarray) -> np.ndarray:
     out[0::2] = t
     out[1::2] = 0.5 * (t[:-1] + t[1:])
     return out
+
+
+def steer_on_stage_grid(manoeuvre, t_stage: np.ndarray) -> np.ndarray:
+    """The manoeuvre's road-wheel angle δ [rad] at the stage times ``t_stage`` [s]; a non-finite value
+    raises :class:`ParameterError` naming the time, before any integration."""
+    steer = np.asarray(manoeuvre.steer(t_stage), dtype=float)
+    bad = np.flatnonzero(~np.isfinite(steer))
+    if bad.size:
+        raise ParameterError("steer", float(steer[bad[0]]),
+                             f"steering angle must be finite (at t = {t_stage[bad[0]]:g} s)", manoeuvre.name)
+    return steer
 
 
 def to_stage_grid(values: np.ndarray) -> np.ndarray:

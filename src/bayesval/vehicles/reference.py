@@ -39,7 +39,7 @@ from numba import njit, prange
 
 from bayesval.errors import ParameterError
 from bayesval.manoeuvres import Manoeuvre
-from bayesval.vehicles.integration import NONFINITE, make_rk4
+from bayesval.vehicles.integration import NONFINITE, make_rk4, steer_on_stage_grid
 from bayesval.vehicles.outputs import AXLES, DEFAULT_DT, make_dataset
 from bayesval.vehicles.params import G
 from bayesval.vehicles.reference_params import ReferenceParams
@@ -650,11 +650,9 @@ class ReferenceModel:
         t = manoeuvre.time_grid(dt)
         P, per_sample = self.sample_parameters(samples)
         n = P.shape[0]
-        steer_half = np.asarray(manoeuvre.steer(np.linspace(0.0, t[-1], 2 * (t.size - 1) + 1)), float)
-        bad = np.flatnonzero(~np.isfinite(steer_half))
-        if bad.size:
-            raise ParameterError("steer", float(steer_half[bad[0]]), "steering input must be finite",
-                                 manoeuvre.name)
+        # the stage grid as linspace: integration.stage_times(t) differs from it in the last bit at some
+        # midpoints, which would move the reference's numbers (and tiny d by up to ~1e-9 relative)
+        steer_half = steer_on_stage_grid(manoeuvre, np.linspace(0.0, t[-1], 2 * (t.size - 1) + 1))
         x0 = self.initial_state(P, manoeuvre.speed)
         out = np.empty((N_OUT, n, t.size))
         fail_code = np.zeros(n, np.int64)

@@ -61,7 +61,14 @@ from numba import njit, prange
 from bayesval.errors import ParameterError
 from bayesval.manoeuvres import Manoeuvre
 from bayesval.vehicles.inputs import DriveInputs
-from bayesval.vehicles.integration import NONFINITE, make_rk4, stage_slopes, stage_times, to_stage_grid
+from bayesval.vehicles.integration import (
+    NONFINITE,
+    make_rk4,
+    stage_slopes,
+    stage_times,
+    steer_on_stage_grid,
+    to_stage_grid,
+)
 from bayesval.vehicles.outputs import AXLES, DEFAULT_DT, make_dataset
 from bayesval.vehicles.params import AbstractParams, G
 from bayesval.vehicles.tyres import cos_nb, sin_nb
@@ -436,11 +443,7 @@ def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float
     n = _sample_count(inputs, n_samples, per_sample)
     cols = _param_matrix(params, per_sample, n)
     t_stage = stage_times(t)
-    steer_stage = np.asarray(manoeuvre.steer(t_stage), dtype=float)
-    bad = np.flatnonzero(~np.isfinite(steer_stage))
-    if bad.size:
-        raise ParameterError("steer", float(steer_stage[bad[0]]),
-                             f"steering angle must be finite (at t = {t_stage[bad[0]]:g} s)", manoeuvre.name)
+    steer_stage = steer_on_stage_grid(manoeuvre, t_stage)
 
     if inputs is None:
         vx_stage = np.full((1, 1), float(manoeuvre.speed))  # constant in time: one column
