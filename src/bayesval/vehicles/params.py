@@ -9,12 +9,20 @@ coefficient [1/rad]: axle cornering stiffness C_y = Ccy · F_z (Eq. 3.13).
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, fields
 
 from bayesval.errors import ParameterError
+from bayesval.vehicles import validation
 
 G = 9.81  # gravitational acceleration [m/s²]
+
+#: Table 5.1 (calibrated for TC1): geometry, zero-payload masses and yaw inertias, axle cornering
+#: coefficients. The one source of these values for both vehicle models.
+TABLE_5_1: dict[str, float] = {
+    "m1": 7318.2, "m2": 7030.0, "Izz1": 26264.0, "Izz2": 82661.0,
+    "l11": 1.00, "l12": 2.70, "l21": 1.36, "l22": 2.66, "l23": 3.96, "lc12": 2.12, "lc21": 5.44,
+    "Ccy11": 5.32, "Ccy12": 6.13, "Ccy21": 6.15, "Ccy22": 6.15, "Ccy23": 6.15,
+}
 
 #: Table 5.1 units, by parameter name.
 UNITS: dict[str, str] = {
@@ -26,45 +34,38 @@ UNITS: dict[str, str] = {
 
 @dataclass(frozen=True)
 class AbstractParams:
-    """Abstract-model parameters; defaults are the calibrated values of Table 5.1 (TC1)."""
+    """Abstract-model parameters; defaults are the calibrated values of Table 5.1 (TC1).
 
-    m1: float = 7318.2
-    m2: float = 7030.0
-    Izz1: float = 26264.0
-    Izz2: float = 82661.0
-    l11: float = 1.00
-    l12: float = 2.70
-    l21: float = 1.36
-    l22: float = 2.66
-    l23: float = 3.96
-    lc12: float = 2.12
-    lc21: float = 5.44
-    Ccy11: float = 5.32
-    Ccy12: float = 6.13
-    Ccy21: float = 6.15
-    Ccy22: float = 6.15
-    Ccy23: float = 6.15
+    Every field must be a finite number > 0; anything else raises :class:`ParameterError` at
+    construction.
+    """
+
+    m1: float = TABLE_5_1["m1"]
+    m2: float = TABLE_5_1["m2"]
+    Izz1: float = TABLE_5_1["Izz1"]
+    Izz2: float = TABLE_5_1["Izz2"]
+    l11: float = TABLE_5_1["l11"]
+    l12: float = TABLE_5_1["l12"]
+    l21: float = TABLE_5_1["l21"]
+    l22: float = TABLE_5_1["l22"]
+    l23: float = TABLE_5_1["l23"]
+    lc12: float = TABLE_5_1["lc12"]
+    lc21: float = TABLE_5_1["lc21"]
+    Ccy11: float = TABLE_5_1["Ccy11"]
+    Ccy12: float = TABLE_5_1["Ccy12"]
+    Ccy21: float = TABLE_5_1["Ccy21"]
+    Ccy22: float = TABLE_5_1["Ccy22"]
+    Ccy23: float = TABLE_5_1["Ccy23"]
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self, source: str | None = None) -> None:
-        """Raise :class:`ParameterError` naming the first parameter that is not finite and > 0."""
         for f in fields(self):
-            v = getattr(self, f.name)
-            if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-                raise ParameterError(f.name, v, f"must be a finite number > 0 [{UNITS[f.name]}]", source)
+            value = validation.checked_number(f.name, getattr(self, f.name), units=UNITS[f.name], minimum=0.0)
+            object.__setattr__(self, f.name, value)  # stored as a plain float
 
     def with_overrides(self, source: str | None = None, **overrides: float) -> AbstractParams:
-        """A copy with some parameters replaced; unknown names raise :class:`ParameterError`."""
-        known = {f.name for f in fields(self)}
-        for name in overrides:
-            if name not in known:
-                raise ParameterError(name, overrides[name], f"unknown parameter; known: {sorted(known)}",
-                                     source)
-        new = replace(self, **{k: float(v) for k, v in overrides.items()})
-        new.validate(source)
-        return new
+        """A copy with some parameters replaced; unknown names and inadmissible values raise
+        :class:`ParameterError` naming ``source``."""
+        return validation.with_overrides(self, source, overrides)
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)

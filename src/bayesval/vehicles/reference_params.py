@@ -24,32 +24,32 @@ Sources
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from typing import ClassVar
 
 import numpy as np
 
 from bayesval.errors import ParameterError
-from bayesval.vehicles.params import G
+from bayesval.vehicles import validation
+from bayesval.vehicles.params import TABLE_5_1, UNITS, G
 from bayesval.vehicles.tyres import MagicFormulaLateral, cornering_stiffness
 
 #: name -> (units, source, description); the single place the documentation table is built from.
 FIELD_DOCS: dict[str, tuple[str, str, str]] = {
-    "m1": ("kg", "T", "tractor mass at zero payload (incl. unsprung masses)"),
-    "m2": ("kg", "T", "semitrailer mass at zero payload (incl. unsprung masses)"),
-    "Izz1": ("kg m^2", "T", "tractor yaw inertia about O1"),
-    "Izz2": ("kg m^2", "T", "empty semitrailer yaw inertia about O2"),
-    "l11": ("m", "T", "steer axle ahead of O1"),
-    "l12": ("m", "T", "drive axle behind O1"),
-    "lc12": ("m", "T", "fifth wheel behind O1"),
-    "l21": ("m", "T", "first tridem axle behind O2"),
-    "l22": ("m", "T", "second tridem axle behind O2 (1.3 m spacing)"),
-    "l23": ("m", "T", "third tridem axle behind O2"),
-    "lc21": ("m", "T", "king pin ahead of O2"),
-    "Ccy11": ("1/rad", "T", "steer-axle cornering coefficient at zero payload (calibration target)"),
-    "Ccy12": ("1/rad", "T", "drive-axle cornering coefficient at zero payload (calibration target)"),
-    "Ccy2": ("1/rad", "T", "tridem-axle cornering coefficient at zero payload (calibration target)"),
+    "m1": (UNITS["m1"], "T", "tractor mass at zero payload (incl. unsprung masses)"),
+    "m2": (UNITS["m2"], "T", "semitrailer mass at zero payload (incl. unsprung masses)"),
+    "Izz1": (UNITS["Izz1"], "T", "tractor yaw inertia about O1"),
+    "Izz2": (UNITS["Izz2"], "T", "empty semitrailer yaw inertia about O2"),
+    "l11": (UNITS["l11"], "T", "steer axle ahead of O1"),
+    "l12": (UNITS["l12"], "T", "drive axle behind O1"),
+    "lc12": (UNITS["lc12"], "T", "fifth wheel behind O1"),
+    "l21": (UNITS["l21"], "T", "first tridem axle behind O2"),
+    "l22": (UNITS["l22"], "T", "second tridem axle behind O2 (1.3 m spacing)"),
+    "l23": (UNITS["l23"], "T", "third tridem axle behind O2"),
+    "lc21": (UNITS["lc21"], "T", "king pin ahead of O2"),
+    "Ccy11": (UNITS["Ccy11"], "T", "steer-axle cornering coefficient at zero payload (calibration target)"),
+    "Ccy12": (UNITS["Ccy12"], "T", "drive-axle cornering coefficient at zero payload (calibration target)"),
+    "Ccy2": (UNITS["Ccy21"], "T", "tridem-axle cornering coefficient at zero payload (calibration target)"),
     "track11": ("m", "F86", "steer-axle track (wheel centres)"),
     "track12": ("m", "F86", "drive-axle track (centres of the dual pairs)"),
     "track2": ("m", "F86", "tridem-axle track (centres of the dual pairs)"),
@@ -100,21 +100,21 @@ _MAY_BE_ZERO = ("relaxation_length", "rolling_resistance", "drag_area", "air_den
 class ReferenceParams:
     """All parameters of :class:`bayesval.vehicles.reference.ReferenceModel` (units in FIELD_DOCS)."""
 
-    # --- Table 5.1 (zero payload) ---------------------------------------------------------------
-    m1: float = 7318.2
-    m2: float = 7030.0
-    Izz1: float = 26264.0
-    Izz2: float = 82661.0
-    l11: float = 1.00
-    l12: float = 2.70
-    lc12: float = 2.12
-    l21: float = 1.36
-    l22: float = 2.66
-    l23: float = 3.96
-    lc21: float = 5.44
-    Ccy11: float = 5.32
-    Ccy12: float = 6.13
-    Ccy2: float = 6.15
+    # --- Table 5.1 (zero payload), from its one source in bayesval.vehicles.params ------------
+    m1: float = TABLE_5_1["m1"]
+    m2: float = TABLE_5_1["m2"]
+    Izz1: float = TABLE_5_1["Izz1"]
+    Izz2: float = TABLE_5_1["Izz2"]
+    l11: float = TABLE_5_1["l11"]
+    l12: float = TABLE_5_1["l12"]
+    lc12: float = TABLE_5_1["lc12"]
+    l21: float = TABLE_5_1["l21"]
+    l22: float = TABLE_5_1["l22"]
+    l23: float = TABLE_5_1["l23"]
+    lc21: float = TABLE_5_1["lc21"]
+    Ccy11: float = TABLE_5_1["Ccy11"]
+    Ccy12: float = TABLE_5_1["Ccy12"]
+    Ccy2: float = TABLE_5_1["Ccy21"]  # Table 5.1 gives the three tridem axles one value
     # --- two-track geometry, masses, heights ----------------------------------------------------
     track11: float = 2.05
     track12: float = 1.85
@@ -161,59 +161,36 @@ class ReferenceParams:
     tyre: MagicFormulaLateral = field(default_factory=MagicFormulaLateral)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    # ----------------------------------------------------------------------------------------------
-    def validate(self, source: str | None = None) -> None:
-        """Raise :class:`ParameterError` naming the first inadmissible parameter."""
+        """Check every field (ParameterError naming it) and store numbers as floats, flags as bools."""
+        if not isinstance(self.tyre, MagicFormulaLateral):
+            raise ParameterError("tyre", self.tyre, "must be a MagicFormulaLateral")
         for f in fields(self):
             if f.name == "tyre":
                 continue
             v = getattr(self, f.name)
-            units = FIELD_DOCS[f.name][0]
             if f.name in _BOOL_FIELDS:
-                if not isinstance(v, bool | np.bool_):
-                    raise ParameterError(f.name, v, "must be true or false", source)
-                continue
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ParameterError(f.name, v, f"must be a finite number [{units}]", source)
-            if f.name in _MAY_BE_ZERO:
-                if v < 0:
-                    raise ParameterError(f.name, v, f"must be >= 0 [{units}]", source)
-            elif v <= 0:
-                raise ParameterError(f.name, v, f"must be > 0 [{units}]", source)
+                v = validation.checked_flag(f.name, v)
+            else:
+                v = validation.checked_number(f.name, v, units=FIELD_DOCS[f.name][0], minimum=0.0,
+                                              inclusive=f.name in _MAY_BE_ZERO)
+            object.__setattr__(self, f.name, v)
         if not self.l21 < self.l22 < self.l23:
-            raise ParameterError("l21/l22/l23", (self.l21, self.l22, self.l23), "need l21 < l22 < l23",
-                                 source)
+            raise ParameterError("l21/l22/l23", (self.l21, self.l22, self.l23), "need l21 < l22 < l23")
         if not self.lc12 < self.l12:
             raise ParameterError("lc12", self.lc12, f"fifth wheel must be ahead of the drive axle (l12 = "
-                                 f"{self.l12} m)", source)
+                                 f"{self.l12} m)")
         if self.m_unsprung11 + self.m_unsprung12 >= self.m1:
-            raise ParameterError("m_unsprung11", self.m_unsprung11, "unsprung masses exceed m1", source)
+            raise ParameterError("m_unsprung11", self.m_unsprung11, "unsprung masses exceed m1")
         if 3 * self.m_unsprung2 >= self.m2:
-            raise ParameterError("m_unsprung2", self.m_unsprung2, "unsprung masses exceed m2", source)
+            raise ParameterError("m_unsprung2", self.m_unsprung2, "unsprung masses exceed m2")
         if not self.payload_position < self.lc21 + self.l22:
             raise ParameterError("payload_position", self.payload_position,
-                                 "payload centroid must be ahead of the tridem centre", source)
+                                 "payload centroid must be ahead of the tridem centre")
 
     def with_overrides(self, source: str | None = None, **overrides: float | bool) -> ReferenceParams:
-        """A copy with some parameters replaced; unknown names raise :class:`ParameterError`."""
-        known = {f.name for f in fields(self)} - {"tyre"}
-        clean: dict[str, float | bool] = {}
-        for name, value in overrides.items():
-            if name not in known:
-                raise ParameterError(name, value, f"unknown parameter; known: {sorted(known)}", source)
-            if name in _BOOL_FIELDS:
-                clean[name] = bool(value)
-            else:
-                try:
-                    clean[name] = float(value)
-                except (TypeError, ValueError):
-                    raise ParameterError(name, value, "must be a number", source) from None
-        try:
-            return replace(self, **clean)
-        except ParameterError as exc:        # re-raise naming where the values came from
-            raise ParameterError(exc.field, exc.value, exc.reason, source) from None
+        """A copy with some parameters replaced; unknown names and inadmissible values raise
+        :class:`ParameterError` naming ``source``."""
+        return validation.with_overrides(self, source, overrides, exclude=frozenset({"tyre"}))
 
     def as_dict(self) -> dict[str, float | bool]:
         d = asdict(self)

@@ -30,10 +30,12 @@ analysis.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numba import njit
+
+from bayesval.vehicles import validation
 
 # index of each coefficient in the packed array the compiled kernels take
 FZ0, PCY1, PDY1, PDY2, PEY1, PEY2, PKY1, PKY2 = range(8)
@@ -56,6 +58,17 @@ class MagicFormulaLateral:
     PEY2: float = -0.065607   # variation of E with load [-]
     PKY1: float = 9.5432      # maximum of Ky / Fz0 [1/rad]
     PKY2: float = 2.4559      # load (in units of Fz0) at which Ky peaks [-]
+
+    #: coefficients that must be > 0 (the others need only be finite): the nominal load, the shape
+    #: factor, the friction at Fz0 and both cornering-stiffness coefficients
+    POSITIVE = frozenset({"FNOMIN", "PCY1", "PDY1", "PKY1", "PKY2"})
+
+    def __post_init__(self) -> None:
+        """Check every coefficient (ParameterError naming it) and store it as a float."""
+        for f in fields(self):
+            value = validation.checked_number(f"tyre.{f.name}", getattr(self, f.name),
+                                              minimum=0.0 if f.name in self.POSITIVE else None)
+            object.__setattr__(self, f.name, value)
 
     def packed(self) -> np.ndarray:
         """Coefficients as the float64 array the compiled kernels index with FZ0, PCY1, …"""
