@@ -205,7 +205,7 @@ def test_code_fingerprint_covers_the_vehicle_models():
     from bayesval.campaign import config
 
     root = Path(config.__file__).resolve().parents[1]
-    assert "vehicles" in config._NUMBER_SOURCES and (root / "vehicles" / "reference.py").is_file()
+    assert "vehicles" in config._NUMBER_SOURCES and (root / "vehicles" / "reference" / "kernel.py").is_file()
     assert len(config.code_fingerprint()) == 64
 
 

@@ -1,0 +1,48 @@
+"""Index layout of the reference model's compiled kernel: state vector, per-sample parameter row,
+time-series outputs and failure codes (see :mod:`bayesval.vehicles.reference`)."""
+
+from __future__ import annotations
+
+from bayesval.vehicles.integration import NONFINITE
+
+N_STATE = 22
+# state indices
+IX, IY, IPSI, ITH, IU1, IV1, IR1, IR2, IPH1, IPH2, IDPH1, IDPH2, ISLIP = range(13)
+
+# per-sample parameter layout: two unit blocks, five axle blocks, one global block
+NU = 33          # unit block: 0..15 inverse mass matrix (u, v, r, phi'), then scalars, then
+U_M, U_C, U_S, U_KSUM, U_CSUM, U_D = 16, 17, 18, 19, 20, 21
+U_E = 22         # E = Minv A^T (4×2, row-major), A the unit's hitch-velocity Jacobian
+U_K = 30         # K = A Minv A^T (k00, k01, k11)
+UB = 0
+NA = 10          # axle block:
+A_FZ, A_KY, A_LKY, A_X, A_HALF, A_N, A_K, A_C, A_HRC, A_UNIT = range(10)
+AB = 2 * NU
+GB = AB + 5 * NA  # global block:
+G_LMU, G_MTOT, G_LC12, G_LC21, G_K5, G_C5, G_SIGMA, G_FR, G_DRAG, G_KSPEED, G_ROLL_LIMIT = range(11)
+NP = GB + 11
+
+# time-series outputs written by the kernel, in this order
+TIME_VARS: dict[str, tuple[str, str]] = {
+    "steer": ("rad", "road-wheel steering angle delta"),
+    "vx1": ("m/s", "tractor longitudinal speed"),
+    "yaw_rate1": ("rad/s", "tractor yaw rate"),
+    "yaw_rate2": ("rad/s", "semitrailer yaw rate"),
+    "ay1": ("m/s^2", "tractor CoG lateral acceleration (planar, unit frame)"),
+    "ay2": ("m/s^2", "semitrailer lateral acceleration at O2 (its zero-payload CoG), unit frame"),
+    "articulation": ("rad", "articulation angle psi1 - psi2"),
+    "x_front_axle": ("m", "tractor front-axle midpoint, ground x"),
+    "y_front_axle": ("m", "tractor front-axle midpoint, ground y"),
+    "x_rear_axle": ("m", "rearmost semitrailer-axle midpoint, ground x"),
+    "y_rear_axle": ("m", "rearmost semitrailer-axle midpoint, ground y"),
+    "vy1": ("m/s", "tractor lateral speed at O1 (tractor frame)"),
+    "roll1": ("rad", "tractor sprung-mass roll angle (positive: leaning right)"),
+    "roll2": ("rad", "semitrailer sprung-mass roll angle (positive: leaning right)"),
+    "ltr1": ("1", "tractor lateral load-transfer ratio sum(Fz_right - Fz_left) / sum(Fz)"),
+    "ltr2": ("1", "semitrailer lateral load-transfer ratio sum(Fz_right - Fz_left) / sum(Fz)"),
+}
+N_OUT = len(TIME_VARS)
+ROLLED_OVER = 2  # failure code: |roll angle| beyond roll_limit
+FAIL_REASONS = {NONFINITE: "non-finite state (integration diverged)",
+                ROLLED_OVER: "rolled over: |roll angle| exceeded roll_limit"}
+

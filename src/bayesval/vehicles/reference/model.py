@@ -1,0 +1,167 @@
+"""The reference model's Python side: sample checks, initial state, simulation and the right-hand
+side for adaptive integrators (see :mod:`bayesval.vehicles.reference`)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from bayesval.errors import ParameterError
+from bayesval.manoeuvres import Manoeuvre
+from bayesval.vehicles.integration import steer_on_stage_grid
+from bayesval.vehicles.outputs import AXLES, DEFAULT_DT, make_dataset
+from bayesval.vehicles.params import G
+from bayesval.vehicles.reference.kernel import rhs_nb, simulate_batch_nb
+from bayesval.vehicles.reference.layout import (
+    A_FZ,
+    AB,
+    FAIL_REASONS,
+    G_DRAG,
+    G_KSPEED,
+    G_MTOT,
+    GB,
+    IU1,
+    N_OUT,
+    N_STATE,
+    NA,
+    TIME_VARS,
+)
+from bayesval.vehicles.reference.packing import parameter_rows
+from bayesval.vehicles.reference_params import ReferenceParams
+
+
+class ReferenceModel:
+    """Open reference tractor-semitrailer model (fulfils :class:`bayesval.vehicles.protocol.ReferenceModel`).
+
+    Per-sample parameters (``uncertain``): ``payload_fraction`` p ∈ [0, 1] (0–24 t on the
+    semitrailer), ``mu_road`` [-], ``payload_cog_height`` [m] and ``payload_position`` [m behind the
+    king pin]; names not given take the value of ``params``.
+    """
+
+    uncertain: frozenset[str] = frozenset({"payload_fraction", "mu_road", "payload_cog_height",
+                                           "payload_position"})
+
+    def __init__(self, params: ReferenceParams | None = None) -> None:
+        self.params = params or ReferenceParams()
+        self._tp = self.params.tyre.packed()
+        self._lky = self.params.ky_scales()
+        p = self.params
+        self._flags = np.array([p.rigid_roll, p.linear_tyres, p.small_angle_slip], dtype=np.int64)
+        self._geo = np.array([p.l11, p.lc12, p.lc21, p.l23])
+
+    # ---------------------------------------------------------------------------- sample handling
+    def _check_samples(self, samples: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        if not isinstance(samples, dict) or not samples:
+            raise ParameterError("samples", samples, f"need a dict with some of {sorted(self.uncertain)}")
+        out: dict[str, np.ndarray] = {}
+        n = None
+        for name, values in samples.items():
+            if name not in self.uncertain:
+                raise ParameterError(name, values,
+                                     f"unknown sample parameter; known: {sorted(self.uncertain)}", "samples")
+            a = np.atleast_1d(np.asarray(values, dtype=float))
+            if a.ndim != 1 or a.size == 0:
+                raise ParameterError(name, values, "must be a non-empty 1-D array", "samples")
+            if n is not None and a.size != n:
+                raise ParameterError(name, a.size, f"length differs from the other samples ({n})", "samples")
+            n = a.size
+            bad = np.flatnonzero(~np.isfinite(a))
+            if bad.size:
+                raise ParameterError(f"{name}[{bad[0]}]", a[bad[0]], "must be finite", "samples")
+            out[name] = a
+        p = self.params
+        limits = {"payload_fraction": (0.0, 1.0, "must lie in [0, 1]"),
+                  "mu_road": (1e-3, math.inf, "must be > 0"),
+                  "payload_cog_height": (1e-3, math.inf, "must be > 0 [m]"),
+                  "payload_position": (0.0, p.lc21 + p.l22 - 1e-3,
+                                       f"must lie in [0, {p.lc21 + p.l22}) m behind the king pin")}
+        for name, a in out.items():
+            lo, hi, why = limits[name]
+            bad = np.flatnonzero((a < lo) | (a > hi))
+            if bad.size:
+                raise ParameterError(f"{name}[{bad[0]}]", float(a[bad[0]]), why, "samples")
+        for name in self.uncertain:
+            if name not in out:
+                default = 0.0 if name == "payload_fraction" else getattr(p, name)
+                out[name] = np.full(n, float(default))
+        return out
+
+    def sample_parameters(self, samples: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Per-sample parameter matrix (n, NP) for the compiled kernel, and per-sample outputs."""
+        return parameter_rows(self.params, self._lky, self._check_samples(samples))
+
+    def initial_state(self, P: np.ndarray, vref: float) -> np.ndarray:
+        """Straight running at the P controller's equilibrium speed (drive force = resistances)."""
+        n = P.shape[0]
+        p = self.params
+        w = P[:, GB + G_MTOT] * G
+        kgain = P[:, GB + G_KSPEED] * P[:, GB + G_MTOT]
+        u = np.full(n, float(vref))
+        if p.speed_gain > 0:
+            for _ in range(20):
+                u = vref - (p.rolling_resistance * w + P[:, GB + G_DRAG] * u * u) / kgain
+        x0 = np.zeros((n, N_STATE))
+        x0[:, IU1] = u
+        return x0
+
+    # ---------------------------------------------------------------------------- simulation
+    def simulate(self, samples: dict[str, np.ndarray], manoeuvre: Manoeuvre,
+                 dt: float = DEFAULT_DT) -> xr.Dataset:
+        """Simulate every sample of ``samples`` through ``manoeuvre`` on the grid of ``dt`` [s]."""
+        t = manoeuvre.time_grid(dt)
+        P, per_sample = self.sample_parameters(samples)
+        n = P.shape[0]
+        # the stage grid as linspace: integration.stage_times(t) differs from it in the last bit at some
+        # midpoints, which would move the reference's numbers (and tiny d by up to ~1e-9 relative)
+        steer_half = steer_on_stage_grid(manoeuvre, np.linspace(0.0, t[-1], 2 * (t.size - 1) + 1))
+        x0 = self.initial_state(P, manoeuvre.speed)
+        out = np.empty((N_OUT, n, t.size))
+        fail_code = np.zeros(n, np.int64)
+        fail_step = np.full(n, -1, np.int64)
+        lift_step = np.full(n, -1, np.int64)
+        simulate_batch_nb(P, x0, steer_half, float(dt), float(manoeuvre.speed), self._tp, self._flags,
+                          self._geo, out, fail_code, fail_step, lift_step)
+        fail_time = fail_step * float(dt)
+        lift_time = np.where(lift_step >= 0, lift_step * float(dt), np.nan)
+        data = {name: out[k] for k, name in enumerate(TIME_VARS)}
+        after_failure = np.isnan(out[0])
+        for j, a in enumerate(AXLES):
+            data[f"fz_{a}"] = np.where(after_failure, np.nan, P[:, AB + j * NA + A_FZ][:, None])
+        failed = fail_code != 0
+        reasons = [f"{FAIL_REASONS[c]} at t = {ft:.2f} s" if c else ""
+                   for c, ft in zip(fail_code, fail_time, strict=True)]
+        ds = make_dataset(t, data, model="reference", extra_units=TIME_VARS, failed=failed,
+                          failure_reason=reasons,
+                          attrs={"manoeuvre": manoeuvre.name, "dt": float(dt),
+                                 **{k: (int(v) if isinstance(v, bool) else v)
+                                    for k, v in self.params.as_dict().items()}})
+        units = {"m_add1": "kg", "m_add2": "kg", "payload_mass": "kg", "fz_fifth_wheel": "N",
+                 "payload_fraction": "1", "mu_road": "1", "payload_cog_height": "m",
+                 "payload_position": "m", **{f"ccy_{a}": "1/rad" for a in AXLES}}
+        # one update: assigning variables one by one re-aligns the Dataset every time
+        ds.update({name: ("sample", np.asarray(values, float), {"units": units[name]})
+                   for name, values in per_sample.items()})
+        ds.update({"wheel_lift_time": ("sample", lift_time, {
+            "units": "s", "long_name": "first time a wheel lifted (load clamped at 0), NaN if never"})})
+        return ds
+
+    # ---------------------------------------------------------------------------- for solve_ivp
+    def rhs_callable(self, sample: dict[str, float], manoeuvre: Manoeuvre):
+        """Per-sample right-hand side ``f(t, x)`` and initial state, the same compiled physics as
+        :meth:`simulate` (for adaptive reference integrations, e.g. ``scipy.integrate.solve_ivp``)."""
+        P, _ = self.sample_parameters({k: np.atleast_1d(v) for k, v in sample.items()})
+        row = np.ascontiguousarray(P[0])
+        x0 = self.initial_state(P, manoeuvre.speed)[0]
+        vref = float(manoeuvre.speed)
+        tp, flags = self._tp, self._flags
+        aux = np.empty(5)
+
+        def f(t: float, x: np.ndarray) -> np.ndarray:
+            dx = np.empty(N_STATE)
+            rhs_nb(np.ascontiguousarray(x, dtype=float), float(manoeuvre.steer(np.array([t]))[0]),
+                   vref, row, tp, flags, dx, aux)
+            return dx
+
+        return f, x0

@@ -1,0 +1,175 @@
+"""Per-sample parameter rows of the reference model's kernel: mass properties of the laden units,
+their inverse mass matrices and hitch-velocity Jacobians, axle blocks (static loads, calibrated
+cornering stiffness, roll properties) and the global block (:mod:`bayesval.vehicles.reference.layout`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bayesval.vehicles.outputs import AXLES
+from bayesval.vehicles.params import G
+from bayesval.vehicles.reference.layout import (
+    A_C,
+    A_FZ,
+    A_HALF,
+    A_HRC,
+    A_K,
+    A_KY,
+    A_LKY,
+    A_N,
+    A_UNIT,
+    A_X,
+    AB,
+    G_C5,
+    G_DRAG,
+    G_FR,
+    G_K5,
+    G_KSPEED,
+    G_LC12,
+    G_LC21,
+    G_LMU,
+    G_MTOT,
+    G_ROLL_LIMIT,
+    G_SIGMA,
+    GB,
+    NA,
+    NP,
+    NU,
+    U_C,
+    U_CSUM,
+    U_D,
+    U_E,
+    U_K,
+    U_KSUM,
+    U_M,
+    U_S,
+    UB,
+)
+from bayesval.vehicles.reference_params import ReferenceParams
+from bayesval.vehicles.tyres import cornering_stiffness
+
+
+def parameter_rows(p: ReferenceParams, lky: np.ndarray, s: dict[str, np.ndarray]
+                   ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Parameter matrix (n, NP) for the compiled kernel and per-sample outputs (added masses,
+    payload mass, fifth-wheel load, axle cornering coefficients, the sample values).
+
+    ``lky`` (5,): the axles' cornering-stiffness scales (:meth:`ReferenceParams.ky_scales`);
+    ``s``: every uncertain parameter by name, (n,) each, already checked.
+    """
+    n = s["payload_fraction"].size
+    mp = s["payload_fraction"] * p.payload_max
+    xp = p.lc21 - s["payload_position"]
+    hp = s["payload_cog_height"]
+    fz = p.static_axle_loads(s["payload_fraction"], s["payload_position"])    # (n, 5)
+    P = np.zeros((n, NP))
+
+    # tractor mass properties
+    ms1 = p.m1 - p.m_unsprung11 - p.m_unsprung12
+    xs1 = (p.m_unsprung12 * p.l12 - p.m_unsprung11 * p.l11) / ms1
+    hra1 = p.h_rc11 + (p.h_rc12 - p.h_rc11) * (p.l11 - xs1) / (p.l11 + p.l12)
+    hs1 = p.h_cg1 - hra1
+    m_u = np.full(n, p.m1)
+    c_u = np.zeros(n)
+    I_u = np.full(n, p.Izz1)
+    S_u = np.full(n, ms1 * hs1)
+    Pxh_u = np.full(n, ms1 * xs1 * hs1)
+    J_u = np.full(n, p.Ixx1 + ms1 * hs1 ** 2)
+    units = [(m_u, c_u, I_u, S_u, Pxh_u, J_u, p.k_roll11 + p.k_roll12, p.c_roll11 + p.c_roll12,
+              p.h_fifth_wheel - hra1)]
+    # semitrailer with payload (a uniform box of the given size)
+    ms2 = p.m2 - 3 * p.m_unsprung2
+    xs2 = p.m_unsprung2 * (p.l21 + p.l22 + p.l23) / ms2
+    hra2 = p.h_rc2
+    hs2 = p.h_cg2 - hra2
+    hp2 = hp - hra2
+    m_t = p.m2 + mp
+    units.append((m_t, mp * xp / m_t,
+                  p.Izz2 + mp * (p.payload_length ** 2 + p.payload_width ** 2) / 12 + mp * xp ** 2,
+                  ms2 * hs2 + mp * hp2,
+                  ms2 * xs2 * hs2 + mp * xp * hp2,
+                  p.Ixx2 + ms2 * hs2 ** 2 + mp * (p.payload_width ** 2 + p.payload_height ** 2) / 12
+                  + mp * hp2 ** 2,
+                  3 * p.k_roll2, 3 * p.c_roll2, p.h_fifth_wheel - hra2))
+    for i, (m, c, I, S, Pxh, J, ksum, csum, d) in enumerate(units):
+        M = np.zeros((n, 4, 4))
+        M[:, 0, 0] = m
+        M[:, 1, 1] = m
+        M[:, 1, 2] = M[:, 2, 1] = m * c
+        M[:, 2, 2] = I
+        M[:, 1, 3] = M[:, 3, 1] = -S
+        M[:, 2, 3] = M[:, 3, 2] = -Pxh
+        M[:, 3, 3] = J
+        Minv = np.zeros((n, 4, 4))
+        if p.rigid_roll:
+            Minv[:, :3, :3] = np.linalg.inv(M[:, :3, :3])
+        else:
+            Minv[:] = np.linalg.inv(M)
+        b = UB + i * NU
+        P[:, b:b + 16] = Minv.reshape(n, 16)
+        A = np.zeros((2, 4))              # hitch velocity = A (u, v, r, phi') in the unit frame
+        A[0, 0] = 1.0
+        A[1, 1] = 1.0
+        A[1, 2] = -p.lc12 if i == 0 else p.lc21
+        A[1, 3] = -d
+        E = Minv @ A.T                    # (n, 4, 2)
+        K = A @ E                         # (n, 2, 2)
+        P[:, b + U_E:b + U_E + 8] = E.reshape(n, 8)
+        P[:, b + U_K] = K[:, 0, 0]
+        P[:, b + U_K + 1] = K[:, 0, 1]
+        P[:, b + U_K + 2] = K[:, 1, 1]
+        P[:, b + U_M] = m
+        P[:, b + U_C] = c
+        P[:, b + U_S] = S
+        P[:, b + U_KSUM] = ksum
+        P[:, b + U_CSUM] = csum
+        P[:, b + U_D] = d
+
+    # axles
+    xs = (p.l11, -p.l12, -p.l21, -p.l22, -p.l23)
+    tracks = (p.track11, p.track12, p.track2, p.track2, p.track2)
+    ks = (p.k_roll11, p.k_roll12, p.k_roll2, p.k_roll2, p.k_roll2)
+    cs = (p.c_roll11, p.c_roll12, p.c_roll2, p.c_roll2, p.c_roll2)
+    hrc = (p.h_rc11, p.h_rc12, p.h_rc2, p.h_rc2, p.h_rc2)
+    ccy = np.empty((n, 5))
+    for j in range(5):
+        a = AB + j * NA
+        nside = p.TYRES_PER_SIDE[j]
+        ky = cornering_stiffness(fz[:, j] / (2 * nside), p.tyre, lky=lky[j])
+        P[:, a + A_FZ] = fz[:, j]
+        P[:, a + A_KY] = ky
+        P[:, a + A_LKY] = lky[j]
+        P[:, a + A_X] = xs[j]
+        P[:, a + A_HALF] = 0.5 * tracks[j]
+        P[:, a + A_N] = nside
+        P[:, a + A_K] = ks[j]
+        P[:, a + A_C] = cs[j]
+        P[:, a + A_HRC] = hrc[j]
+        P[:, a + A_UNIT] = 0 if j < 2 else 1
+        ccy[:, j] = 2 * nside * ky / fz[:, j]
+
+    m_tot = p.m1 + p.m2 + mp
+    P[:, GB + G_LMU] = s["mu_road"] / p.tyre.PDY1
+    P[:, GB + G_MTOT] = m_tot
+    P[:, GB + G_LC12] = p.lc12
+    P[:, GB + G_LC21] = p.lc21
+    P[:, GB + G_K5] = 0.0 if p.rigid_roll else p.k_roll_fifth
+    P[:, GB + G_C5] = 0.0 if p.rigid_roll else p.c_roll_fifth
+    P[:, GB + G_SIGMA] = p.relaxation_length
+    P[:, GB + G_FR] = p.rolling_resistance
+    P[:, GB + G_DRAG] = 0.5 * p.air_density * p.drag_area
+    P[:, GB + G_KSPEED] = p.speed_gain
+    P[:, GB + G_ROLL_LIMIT] = p.roll_limit
+
+    fz0 = p.static_axle_loads(0.0)
+    per_sample = {
+        "m_add1": (fz[:, :2].sum(1) - fz0[:2].sum()) / G,
+        "m_add2": (fz[:, 2:].sum(1) - fz0[2:].sum()) / G,
+        "payload_mass": mp,
+        "fz_fifth_wheel": p.fifth_wheel_load(s["payload_fraction"], s["payload_position"]),
+        **{f"ccy_{a}": ccy[:, j] for j, a in enumerate(AXLES)},
+        **{name: s[name] for name in sorted(s)},
+    }
+    return P, per_sample
+
