@@ -263,6 +263,17 @@ def test_bad_samples_raise_parameter_error_before_integration(model, samples, fi
     assert err.value.field == field
 
 
+class _BrokenSteer(Manoeuvre):
+    def steer(self, t):
+        return np.where(np.asarray(t) > 3.0, np.nan, 0.0)
+
+
+def test_non_finite_steering_is_rejected_before_integration(model):
+    with pytest.raises(ParameterError) as err:
+        model.simulate({"payload_fraction": [0.5]}, _BrokenSteer(duration=5.0))
+    assert err.value.field == "steer" and "t = 3.005 s" in err.value.reason
+
+
 def test_bad_parameters_name_the_field():
     with pytest.raises(ParameterError) as err:
         ReferenceParams().with_overrides(source="study.toml", m1=-5.0)
