@@ -252,9 +252,9 @@ _rk4 = make_rk4(_stage_rhs, _observe, _check)
 @njit(cache=True, error_model="numpy")
 def _integrate_one(i, p, steer, cos_steer, vx, dvx, fz, ma, h, out):
     """RK4 for sample ``i`` from rest (vx, dvx (M|1,), fz (5, M|1) of this sample); returns the
-    failure code and the first grid point not reached. The state and scratch are allocated here, not
-    in the ``prange`` body: numba hoists allocations out of a parallel loop and shares them between
-    threads."""
+    failure code and the first grid point not reached. The state and scratch are allocated here,
+    not in the ``prange`` body, out of which numba hoists allocations to reuse them across
+    iterations (its parallel diagnostics list them)."""
     return _rk4(np.zeros(_N_STATE), h, out.shape[2], np.empty(2), p, steer, cos_steer, vx, dvx, fz, ma,
                 np.empty(5), out, i)
 

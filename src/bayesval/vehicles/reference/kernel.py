@@ -393,8 +393,9 @@ _rk4 = make_rk4(_stage_rhs, _observe, _check)
 @njit(cache=True, error_model="numpy")
 def _integrate_one(i, x0, p, steer_half, dt, vref, tp, flags, geo, out, lift_step):
     """RK4 for sample ``i`` from ``x0``; returns the failure code and the first grid point not
-    reached. The state and scratch are allocated here, not in the ``prange`` body: numba hoists
-    allocations out of a parallel loop and shares them between threads."""
+    reached. The state and scratch are allocated here, not in the ``prange`` body,
+    out of which numba hoists allocations to reuse them across iterations (its parallel diagnostics
+    list them)."""
     return _rk4(x0.copy(), dt, out.shape[2], np.empty(5), p, steer_half, vref, tp, flags, np.empty(N_WORK),
                 out, i, geo, lift_step)
 
