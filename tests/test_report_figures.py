@@ -91,10 +91,10 @@ def _decode(png: bytes) -> np.ndarray:
     return np.asarray(im.convert("RGB"))
 
 
-def _expected_size(n: int) -> tuple[int, int]:
-    """(width, height) [px] of a metric grid: 3 in × 2.5 in per panel, 4 per row, a 0.25 in key row."""
+def _panels_size(n: int) -> tuple[int, int]:
+    """(width, height) [px] of the panels of a metric grid: 3 in × 2.5 in per panel, 4 per row."""
     ncols, nrows = min(4, max(n, 1)), math.ceil(max(n, 1) / 4)
-    return int(3.0 * ncols * PX_PER_IN), int((2.5 * nrows + 0.25) * PX_PER_IN)
+    return int(3.0 * ncols * PX_PER_IN), int(2.5 * nrows * PX_PER_IN)
 
 
 def _runs() -> tuple[xr.Dataset, xr.Dataset]:
@@ -119,9 +119,11 @@ def _runs() -> tuple[xr.Dataset, xr.Dataset]:
 def test_every_grid_is_a_png_of_its_layout_size(name, n, kind):
     fn, _, key, args = GRIDS[name]
     img = _decode(fn(_items(n, kind)[key], *args))
-    w, h = _expected_size(n)
-    assert img.shape == (h, w, 3)
+    w, h = _panels_size(n)
+    key_rows, rest = divmod(img.shape[0] - h, int(0.25 * PX_PER_IN))   # and 0.25 in per row of the key
+    assert img.shape[1:] == (w, 3) and rest == 0 and 1 <= key_rows <= 4
     assert (img < 200).any()                      # something is drawn
+    assert _decode(fn(_items(n, "normal")[key], *args)).shape == img.shape   # whatever the data
 
 
 def test_inputs_and_responses_are_pngs_of_their_layout_size():
@@ -151,7 +153,7 @@ def test_a_spike_far_below_eps_is_zoomed_and_eps_is_in_the_overview():
     assert not a <= eps <= b and z.overview is not None
     oa, ob = z.overview
     assert oa <= 0.0 <= lo and hi <= eps <= ob          # the overview holds H0, the HDI and ε
-    assert oa >= 0.0                                    # θ_l ≥ 0
+    assert oa >= -0.03 * (ob - oa)                      # θ_l ≥ 0, and 2 % of the window to spare
 
 
 def test_eps_near_the_posterior_is_drawn_on_the_same_axis():
@@ -167,7 +169,8 @@ def test_a_posterior_above_eps_gets_the_overview_and_the_distance():
 
 def test_a_probability_is_not_zoomed_beyond_one():
     z = figures.zoom(0.996, 1.0, 0.95, region=(0.95, 1.0), domain=(0.0, 1.0))
-    assert z.main[1] == 1.0 and z.overview is not None and z.overview[1] == 1.0
+    (a, b), (oa, ob) = z.main, z.overview
+    assert 1.0 < b <= 1.0 + 0.03 * (b - a) and 1.0 < ob <= 1.0 + 0.03 * (ob - oa)
 
 
 def test_zoom_rejects_non_finite_bounds():
@@ -204,7 +207,8 @@ def test_functional_grid_shows_the_reference_and_the_threshold():
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "family-averaged" in labels and "95 % HDI" in labels
     for ax in fig.axes:
-        assert ax.get_xlabel() == "P(d ≤ ε)" and ax.get_xlim()[1] <= 1.0
+        a, b = ax.get_xlim()
+        assert ax.get_xlabel() == "P(d ≤ ε)" and b <= 1.0 + 0.03 * (b - a)
         assert "c = 0.95" in _texts(ax) or ax.get_xlim()[0] <= 0.95
 
 
@@ -220,10 +224,11 @@ def _overlap(a, b) -> bool:
     return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
 
 
+@pytest.mark.parametrize("n", [1, 3, 8])
 @pytest.mark.parametrize("name", list(GRIDS))
-def test_no_panel_runs_into_another(name):
+def test_no_panel_runs_into_another(name, n):
     _, build, key, args = GRIDS[name]
-    items = _items(8)[key]
+    items = _items(n)[key]
     for it in items:                                  # long titles must wrap, not overflow
         it["label"] = it["label"] + " (as configured in the study file)"
     fig = build(items, *args)
@@ -238,6 +243,7 @@ def test_no_panel_runs_into_another(name):
         assert title.x0 >= 0 and title.x1 <= fig.bbox.width
         if key_box is not None:
             assert not _overlap(key_box, box)
+            assert key_box.x0 >= 0 and key_box.x1 <= fig.bbox.width and key_box.y0 >= 0
         ticks = sorted((t.get_window_extent(r) for t in ax.get_xticklabels() if t.get_visible() and
                         t.get_text()), key=lambda b: b.x0)
         for left, right in zip(ticks, ticks[1:], strict=False):

@@ -57,7 +57,7 @@ CELL = (3.0, 2.5)
 TITLE_PT, LABEL_PT, TICK_PT, KEY_PT, NOTE_PT = 8.0, 8.0, 7.0, 7.0, 6.5
 LINE_IN = 1.2 * 1.165 * TITLE_PT / 72      # one more line of title text (DejaVu Sans line height)
 MARGIN = {"left": 0.62, "right": 0.14, "bottom": 0.42, "top": 0.12, "title_pad": 4 / 72}
-KEY_IN = 0.25                               # the key (legend) row under a grid
+KEY_IN = 0.25                               # one row of the key (legend) under a grid
 SUPTITLE_IN = 1 / 3                         # the figure title row above a grid
 
 #: matplotlib settings of every figure; ``font.sans-serif`` holds only the font matplotlib picks
@@ -210,15 +210,39 @@ class Grid:
 
     fig: Figure
     axes: list
-    cell: tuple[float, float]
-    key_in: float
+    key_rows: int
 
-    def key(self, handles: Sequence, labels: Sequence[str]) -> None:
-        """The key (legend) of the grid in the row under the panels."""
-        if handles:
-            self.fig.legend(handles, labels, loc="lower center", ncol=len(handles), frameon=False,
-                            bbox_to_anchor=(0.5, 0.02 / (self.fig.get_figheight() or 1)),
-                            handlelength=1.6, columnspacing=1.4, borderaxespad=0.0)
+    def key(self, handles: Mapping[str, Any]) -> None:
+        """The key (legend) of the grid, ``{label: artist}``, in the rows reserved under the panels."""
+        if not handles or not self.key_rows:
+            return
+        labels = list(handles)
+        ncol, rows = key_layout(labels, self.fig.bbox.width)
+        if rows > self.key_rows:  # more entries than declared: keep to the reserved rows
+            ncol = math.ceil(len(labels) / self.key_rows)
+        self.fig.legend(list(handles.values()), labels, loc="lower center", ncol=ncol, frameon=False,
+                        bbox_to_anchor=(0.5, 0.03 / self.fig.get_figheight()), borderaxespad=0.0,
+                        handlelength=KEY_HANDLE_EM, handletextpad=KEY_PAD_EM, columnspacing=KEY_SPACING_EM,
+                        labelspacing=0.4)
+
+
+#: the key's entries, in em of its font: handle length, handle–text gap, gap between columns
+KEY_HANDLE_EM, KEY_PAD_EM, KEY_SPACING_EM = 1.6, 0.8, 1.4
+
+
+def key_layout(labels: Sequence[str], width_px: float) -> tuple[int, int]:
+    """(columns, rows) of a key of ``labels`` on a figure ``width_px`` wide: the most columns whose
+    widths fit (matplotlib fills a legend's columns with consecutive entries)."""
+    n = len(labels)
+    if n == 0:
+        return 1, 0
+    em = KEY_PT * DPI / 72
+    widths = [(KEY_HANDLE_EM + KEY_PAD_EM) * em + _text_width(lb, KEY_PT) for lb in labels]
+    for ncol in range(n, 0, -1):
+        cols = [c for c in np.array_split(np.asarray(widths), ncol) if c.size]
+        if sum(float(c.max()) for c in cols) + (len(cols) - 1) * KEY_SPACING_EM * em <= 0.96 * width_px:
+            return ncol, math.ceil(n / ncol)
+    return 1, n
 
 
 def title_width_px(cell_width: float = CELL[0]) -> float:
@@ -229,9 +253,10 @@ def title_width_px(cell_width: float = CELL[0]) -> float:
 
 
 def _grid(titles: Sequence[str], *, cell: tuple[float, float] = CELL, ncols: int = NCOLS,
-          key: bool = False, suptitle: str | None = None, xlabel: str | None = None,
+          key: Sequence[str] = (), suptitle: str | None = None, xlabel: str | None = None,
           ylabel: str | None = None) -> Grid:
-    """A figure with one panel per title, ``ncols`` per row, each in a ``cell`` (width, height) [in].
+    """A figure with one panel per title, ``ncols`` per row, each in a ``cell`` (width, height) [in],
+    with rows under the panels for a key of (at most) the labels ``key`` (:func:`key_layout`).
 
     Titles are wrapped to :func:`title_width_px`; the space above every panel is that of the longest
     title, so a title never reaches the row above. Axis labels sit at fixed distances from the axes.
@@ -241,7 +266,8 @@ def _grid(titles: Sequence[str], *, cell: tuple[float, float] = CELL, ncols: int
     ncols = min(ncols, n)
     nrows = math.ceil(n / ncols)
     cw, ch = cell
-    key_in = KEY_IN if key else 0.0
+    key_rows = key_layout(list(dict.fromkeys(key)), cw * ncols * DPI)[1]
+    key_in = KEY_IN * key_rows
     sup_in = SUPTITLE_IN if suptitle else 0.0
     W, H = cw * ncols, ch * nrows + key_in + sup_in
     fig = _take(W, H, len(titles))
@@ -259,7 +285,7 @@ def _grid(titles: Sequence[str], *, cell: tuple[float, float] = CELL, ncols: int
         ax.set_ylabel(ylabel or "")
     if suptitle:
         fig.text(0.5, 1 - 0.08 / H, suptitle, ha="center", va="top", fontsize=10)
-    return Grid(fig, list(fig.axes), cell, key_in)
+    return Grid(fig, list(fig.axes), key_rows)
 
 
 #: per thread, the last figure of each (width, height, panels): drawing a figure again is cheaper
@@ -324,6 +350,11 @@ def _no_data(ax, text: str = "no analysis") -> None:
     ax.set_yticks([])
     ax.set_xlabel("")
     ax.set_ylabel("")
+
+
+def _note(ax, text: str, y: float) -> None:
+    """A short remark across the middle of a panel (axes fraction ``y``)."""
+    ax.text(0.5, y, text, transform=ax.transAxes, ha="center", va="center", fontsize=NOTE_PT, color="0.25")
 
 
 def _finite(x) -> np.ndarray:
@@ -410,7 +441,8 @@ def vehicle_responses(reference, abstract, title: str) -> bytes:
 def _responses_figure(reference, abstract, title: str) -> Figure:
     ref, ab = _one_sample(reference), _one_sample(abstract)
     models = ((ref, "reference (I.M.)", COLOURS["reference"]), (ab, "abstract (A.M.)", COLOURS["abstract"]))
-    g = _grid([label for _, label, _ in _SERIES], cell=(4.0, CELL[1]), ncols=3, key=True, suptitle=title)
+    keys = [name for _, name, _ in models] + ["front axle (trajectory)", "rear axle (trajectory)"]
+    g = _grid([label for _, label, _ in _SERIES], cell=(4.0, CELL[1]), ncols=3, key=keys, suptitle=title)
     for ax, (var, _, ylabel) in zip(g.axes, _SERIES, strict=True):
         ax.set_ylabel(ylabel)
         if var is None:
@@ -428,10 +460,8 @@ def _responses_figure(reference, abstract, title: str) -> Figure:
             ax.set_xlabel("time [s]")
         ax.yaxis.set_major_formatter(ticker.ScalarFormatter())
     handles = [Line2D([], [], color=c, lw=1.2) for _, _, c in models]
-    labels = [name for _, name, _ in models]
     handles += [Line2D([], [], color="0.3", lw=1.2), Line2D([], [], color="0.3", lw=1.0, ls="--")]
-    labels += ["front axle (trajectory)", "rear axle (trajectory)"]
-    g.key(handles, labels)
+    g.key(dict(zip(keys, handles, strict=True)))
     return g.fig
 
 
@@ -452,7 +482,7 @@ def _d_histograms_figure(items: Sequence[dict[str, Any]]) -> Figure:
     for it, d in zip(items, data, strict=True):
         fam = it.get("family_name") or ""
         titles.append(f"{it['label']}\nN = {d.size}" + (f", fitted {fam}" if fam and d.size else ""))
-    g = _grid(titles, key=True, xlabel="d", ylabel="density")
+    g = _grid(titles, key=["histogram of d", "fitted likelihood pdf"], xlabel="d", ylabel="density")
     handles: dict[str, Any] = {}
     for ax, it, d in zip(g.axes, items, data, strict=False):
         if d.size == 0:
@@ -473,7 +503,7 @@ def _d_histograms_figure(items: Sequence[dict[str, Any]]) -> Figure:
                 top = max(top, min(float(finite.max()), 2 * top))
         ax.set_xlim(*_window(*window))
         ax.set_ylim(0, 1.05 * top if top > 0 else 1.0)
-    g.key(list(handles.values()), list(handles))
+    g.key(handles)
     return g.fig
 
 
@@ -491,7 +521,7 @@ def _kde(x: np.ndarray, grid: np.ndarray) -> np.ndarray:
         return out[0] if one else out
     for k, row in enumerate(x):
         row = row[np.isfinite(row)]
-        if row.size < 2 or np.std(row) == 0:
+        if row.size < 2 or np.ptp(row) == 0:
             continue
         h = 1.06 * np.std(row) * row.size ** (-0.2)
         pad = int(np.ceil(4 * h / dx))
@@ -522,7 +552,7 @@ def _ppc_figure(items: Sequence[dict[str, Any]]) -> Figure:
         pv = it.get("p_values") or {}
         ptxt = ", ".join(f"p_{k}={v:.2f}" for k, v in pv.items() if isinstance(v, int | float))
         titles.append(it["label"] + (" — BIASED" if it.get("biased") else "") + (f"\n{ptxt}" if ptxt else ""))
-    g = _grid(titles, key=True, xlabel="d", ylabel="density")
+    g = _grid(titles, key=["predictive draws", "mean predictive", "observed d"], xlabel="d", ylabel="density")
     handles: dict[str, Any] = {}
     for ax, it in zip(g.axes, items, strict=False):
         d = _finite(it.get("d"))
@@ -544,9 +574,11 @@ def _ppc_figure(items: Sequence[dict[str, Any]]) -> Figure:
         handles.setdefault("mean predictive", mean)
         handles.setdefault("observed d", obs)
         top = max(float(np.max(dens, initial=0.0)), float(np.max(obs.get_ydata(), initial=0.0)))
+        if np.ptp(d) == 0:
+            _note(ax, f"every d = {d[0]:.4g}: no density to estimate", 0.5)
         ax.set_xlim(grid[0], grid[-1])
         ax.set_ylim(0, 1.05 * top if top > 0 else 1.0)
-    g.key(list(handles.values()), list(handles))
+    g.key(handles)
     return g.fig
 
 
@@ -576,17 +608,20 @@ def zoom(lo: float, hi: float, threshold: float, *, region: tuple[float, float] 
     to include ``threshold`` when that makes it at most ``max_stretch`` times wider; otherwise an
     overview [min(lo, threshold, region), max(hi, threshold, region)] (padded 5 %) for the strip that
     shows both. ``region``: the finite H0 interval, kept in the overview. ``domain``: no window
-    reaches beyond it (θ_l and d are ≥ 0, a probability ≤ 1; None: unbounded)."""
+    reaches more than 2 % of its width beyond it (θ_l and d are ≥ 0, a probability ≤ 1; None:
+    unbounded)."""
     if not (math.isfinite(lo) and math.isfinite(hi) and math.isfinite(threshold)):
         raise ValueError(f"zoom needs finite bounds, got lo={lo}, hi={hi}, threshold={threshold}")
     lo, hi = min(lo, hi), max(lo, hi)
 
     def clip(w: tuple[float, float]) -> tuple[float, float]:
+        """``w`` cut at the domain, with 2 % of its width to spare (a mass on the bound stays visible)."""
         a, b = w
+        spare = 0.02 * (b - a)
         if domain[0] is not None:
-            a = max(a, min(domain[0], lo))
+            a = max(a, min(domain[0], lo) - spare)
         if domain[1] is not None:
-            b = min(b, max(domain[1], hi))
+            b = min(b, max(domain[1], hi) + spare)
         return a, b
 
     a, b = clip(_window(lo, hi, 0.25))
@@ -606,24 +641,33 @@ def _bulk(draws: np.ndarray, hdi: tuple[float, float] | None) -> tuple[float, fl
     return float(lo), float(hi)
 
 
+def _key_names(region: str, threshold: str, hdi_prob: float, reference: str | None = None) -> dict[str, str]:
+    """The key's labels of the parts of a posterior panel."""
+    names = {"draws": "posterior draws", "reference": reference, "region": region, "threshold": threshold,
+             "hdi": f"{100 * hdi_prob:.0f} % HDI", "window": "zoomed window"}
+    return {k: v for k, v in names.items() if v}
+
+
 def _posterior_panel(ax, draws: np.ndarray, hdi, threshold: float, region: tuple[float, float],
-                     symbol: str, handles: dict, *, reference: np.ndarray | None = None,
-                     reference_label: str = "reference", hdi_label: str = "HDI",
+                     symbol: str, handles: dict, names: Mapping[str, str], *,
+                     reference: np.ndarray | None = None,
                      domain: tuple[float | None, float | None] = (0.0, None)) -> Zoom:
     """Histogram of ``draws`` zoomed by :func:`zoom`, the HDI bar, the H0 ``region`` shaded and the
     ``threshold`` line where the window shows them; otherwise the overview strip on top, with the
-    distance from the HDI to the threshold written under it."""
+    distance from the HDI to the threshold written under it. ``handles[names[part]]``: the artist of
+    each part for the key."""
     both = draws if reference is None or reference.size == 0 else np.concatenate([draws, reference])
     lo, hi = _bulk(both, hdi)
     z = zoom(lo, hi, threshold, region=region, domain=domain)
     a, b = z.main
     if np.ptp(draws) > 0:
         hist, counts = _hist(ax, draws, 60, COLOURS["reference"], 0.6, window=z.main)
-        handles.setdefault("posterior draws", hist)
+        handles.setdefault(names["draws"], hist)
         peak = float(np.max(counts, initial=0.0))
     else:  # a point mass: one line of unit height
         (spike,) = ax.plot([draws[0]] * 2, [0.0, 1.0], color=COLOURS["reference"], lw=2)
-        handles.setdefault("posterior draws", spike)
+        _note(ax, f"every draw = {draws[0]:.4g}", 0.45)
+        handles.setdefault(names["draws"], spike)
         peak = 1.0
     if reference is not None and reference.size:
         if np.ptp(reference) > 0:
@@ -631,20 +675,20 @@ def _posterior_panel(ax, draws: np.ndarray, hdi, threshold: float, region: tuple
             peak = max(peak, float(np.max(counts, initial=0.0)))
         else:
             (ref,) = ax.plot([reference[0]] * 2, [0.0, peak], color="black", lw=1.0)
-        handles.setdefault(reference_label, ref)
+        handles.setdefault(names["reference"], ref)
     peak = peak if peak > 0 else 1.0
     ax.set_ylim(0, peak * (1.85 if z.overview else 1.15))
     ax.set_xlim(a, b)
     ra, rb = max(region[0], a if z.overview else -np.inf), min(region[1], b if z.overview else np.inf)
     if ra < rb:  # where the window shows the H0 region
-        handles.setdefault("H0 region", ax.axvspan(ra, rb, color=COLOURS["rope"], alpha=0.15))
+        handles.setdefault(names["region"], ax.axvspan(ra, rb, color=COLOURS["rope"], alpha=0.15))
     if z.overview is None:
-        handles.setdefault(f"{symbol} (limit)", ax.axvline(threshold, color=COLOURS["eps"], lw=1.2))
+        handles.setdefault(names["threshold"], ax.axvline(threshold, color=COLOURS["eps"], lw=1.2))
     if hdi is not None:
         (bar,) = ax.plot(hdi, [0.05 * peak] * 2, color=COLOURS["hdi"], lw=3, solid_capstyle="butt")
-        handles.setdefault(hdi_label, bar)
+        handles.setdefault(names["hdi"], bar)
     if z.overview is not None:
-        _overview_strip(ax, z, draws, hdi, threshold, region, symbol, handles)
+        _overview_strip(ax, z, draws, hdi, threshold, region, symbol, handles, names["window"])
     return z
 
 
@@ -652,7 +696,8 @@ def _posterior_panel(ax, draws: np.ndarray, hdi, threshold: float, region: tuple
 STRIP = (0.04, 0.76, 0.92, 0.12)
 
 
-def _overview_strip(ax, z: Zoom, draws, hdi, threshold, region, symbol: str, handles: dict) -> None:
+def _overview_strip(ax, z: Zoom, draws, hdi, threshold, region, symbol: str, handles: dict,
+                    window_name: str) -> None:
     """The strip on top of a zoomed panel: the whole range from the posterior to the threshold on one
     scale, with the H0 region, the threshold, the HDI (or the draws' range) and the zoomed window;
     drawn in the panel's axes coordinates (a scale of its own, no second axes)."""
@@ -669,7 +714,7 @@ def _overview_strip(ax, z: Zoom, draws, hdi, threshold, region, symbol: str, han
         ax.add_artist(Rectangle((ra, y0), rb - ra, h, transform=T, color=COLOURS["rope"], alpha=0.25, lw=0))
     ax.plot([at(threshold)] * 2, [y0, y0 + h], transform=T, color=COLOURS["eps"], lw=1.4)
     za, zb = at(z.main[0]), at(z.main[1])
-    handles.setdefault("zoomed window", ax.add_artist(Rectangle(
+    handles.setdefault(window_name, ax.add_artist(Rectangle(
         (za, y0 + 0.15 * h), max(zb - za, 0.002), 0.7 * h, transform=T, facecolor="none", edgecolor="0.35",
         lw=0.8)))
     span = hdi if hdi is not None else (float(draws.min()), float(draws.max()))
@@ -686,8 +731,7 @@ def _overview_strip(ax, z: Zoom, draws, hdi, threshold, region, symbol: str, han
                 ha="right" if x > 0.85 else "left" if x < 0.15 else "center")
     near = span[1] if threshold > span[1] else span[0]
     where = "above" if threshold > span[1] else "below"
-    ax.text(0.5, 0.585, f"{symbol} lies {abs(threshold - near):.3g} {where} the HDI",
-            transform=T, ha="center", va="center", fontsize=NOTE_PT, color="0.25")
+    _note(ax, f"{symbol} lies {abs(threshold - near):.3g} {where} the HDI", 0.585)
 
 
 def posterior_grid(items: Sequence[dict[str, Any]]) -> bytes:
@@ -714,7 +758,8 @@ def _posterior_figure(items: Sequence[dict[str, Any]]) -> Figure:
         hdi = _hdi(it.get("hdi"))
         extra = _decision(it.get("decision")) + (f"  HDI [{hdi[0]:.4g}, {hdi[1]:.4g}]" if hdi else "")
         titles.append(it["label"] + (f"\n{extra}" if extra.strip() else ""))
-    g = _grid(titles, key=True, xlabel="θ_l", ylabel="density")
+    names = _key_names("ROPE [0, ε]", "ε", float(items[0].get("hdi_prob") or 0.95) if items else 0.95)
+    g = _grid(titles, key=list(names.values()), xlabel="θ_l", ylabel="density")
     handles: dict[str, Any] = {}
     for ax, it in zip(g.axes, items, strict=False):
         th = _finite(it.get("theta"))
@@ -722,10 +767,8 @@ def _posterior_figure(items: Sequence[dict[str, Any]]) -> Figure:
             _no_data(ax, "no posterior draws")
             continue
         eps = float(it["eps"])
-        hdi_label = f"{100 * float(it.get('hdi_prob') or 0.95):.0f} % HDI"
-        _posterior_panel(ax, th, _hdi(it.get("hdi")), eps, (0.0, eps), "ε", handles, hdi_label=hdi_label)
-    renamed = {"H0 region": "ROPE [0, ε]", "ε (limit)": "ε"}
-    g.key(list(handles.values()), [renamed.get(k, k) for k in handles])
+        _posterior_panel(ax, th, _hdi(it.get("hdi")), eps, (0.0, eps), "ε", handles, names)
+    g.key(handles)
     return g.fig
 
 
@@ -763,7 +806,10 @@ def _functional_figure(items: Sequence[dict[str, Any]]) -> Figure:
         hdi = _hdi(it.get("hdi"))
         extra = _decision(it.get("decision")) + (f"  HDI [{hdi[0]:.4g}, {hdi[1]:.4g}]" if hdi else "")
         titles.append(it["label"] + (f"\n{extra}" if extra.strip() else ""))
-    g = _grid(titles, key=True, ylabel="density")
+    refs = [str(it.get("reference_label") or "reference") for it in items if it.get("reference") is not None]
+    names = _key_names("H0 region", "threshold", float(items[0].get("hdi_prob") or 0.95) if items else 0.95,
+                       refs[0] if refs else None)
+    g = _grid(titles, key=list(names.values()), ylabel="density")
     handles: dict[str, Any] = {}
     for ax, it in zip(g.axes, items, strict=False):
         ax.set_xlabel(str(it.get("xlabel") or "F"))
@@ -776,12 +822,10 @@ def _functional_figure(items: Sequence[dict[str, Any]]) -> Figure:
         symbol = it.get("threshold_label") or ("c" if h0[0] == t and h0[1] != t else "ε")
         ref = it.get("reference")
         ref = _finite(ref) if ref is not None else None
-        hdi_label = f"{100 * float(it.get('hdi_prob') or 0.95):.0f} % HDI"
-        _posterior_panel(ax, draws, _hdi(it.get("hdi")), t, h0, symbol, handles, reference=ref,
-                         reference_label=str(it.get("reference_label") or "reference"), hdi_label=hdi_label,
-                         domain=_domain(it, draws, h0))
-    renamed = {k: "threshold" for k in handles if k.endswith("(limit)")}
-    g.key(list(handles.values()), [renamed.get(k, k) for k in handles])
+        ref_name = str(it.get("reference_label") or "reference")
+        _posterior_panel(ax, draws, _hdi(it.get("hdi")), t, h0, symbol, handles,
+                         {**names, "reference": ref_name}, reference=ref, domain=_domain(it, draws, h0))
+    g.key(handles)
     return g.fig
 
 
@@ -813,7 +857,7 @@ def _model_index_figure(items: Sequence[dict[str, Any]], prior_h0: float = 0.5) 
             txt = f"log10 B01 = {lb:.4g}" + (f" ± {err:.2g}" if err is not None else "")
             txt += f"  {_decision(it.get('decision'))}"
         titles.append(it["label"] + (f"\n{txt}" if txt else ""))
-    g = _grid(titles, key=True, xlabel="model index m", ylabel="probability")
+    g = _grid(titles, key=["prior", "posterior"], xlabel="model index m", ylabel="probability")
     handles: dict[str, Any] = {}
     x = np.array([0, 1])
     for ax, it in zip(g.axes, items, strict=False):
@@ -827,7 +871,7 @@ def _model_index_figure(items: Sequence[dict[str, Any]], prior_h0: float = 0.5) 
         ax.set_xticks(x, ["m=0 (H0)", "m=1 (H1)"])
         ax.set_xlim(-0.6, 1.6)
         ax.set_ylim(0, 1.05)
-    g.key(list(handles.values()), list(handles))
+    g.key(handles)
     return g.fig
 
 
@@ -856,15 +900,17 @@ def _d_vs_covariate_figure(items: Sequence[dict[str, Any]], covariate: str) -> F
         above = d > it["eps"]
         titles.append(f"{it['label']}\n{100 * above.mean() if d.size else 0:.0f} % of samples above "
                       f"ε = {it['eps']:g}")
-    g = _grid(titles, key=True, xlabel=covariate, ylabel="d")
-    handles = {"d ≤ ε": Line2D([], [], ls="", marker="o", ms=4, color=COLOURS["rope"]),
-               "d > ε": Line2D([], [], ls="", marker="o", ms=4, color=COLOURS["abstract"]),
-               "ε": Line2D([], [], color=COLOURS["eps"], lw=1.2)}
+    key = {"d ≤ ε": Line2D([], [], ls="", marker="o", ms=4, color=COLOURS["rope"]),
+           "d > ε": Line2D([], [], ls="", marker="o", ms=4, color=COLOURS["abstract"]),
+           "ε": Line2D([], [], color=COLOURS["eps"], lw=1.2)}
+    g = _grid(titles, key=list(key), xlabel=covariate, ylabel="d")
+    handles: dict[str, Any] = {}
     for ax, it, pair in zip(g.axes, items, pairs, strict=False):
         if pair is None:
             _no_data(ax)
             continue
         x, d = pair
+        handles = key
         eps = float(it["eps"])
         above = d > eps
         ax.scatter(x[~above], d[~above], s=3, color=COLOURS["rope"], alpha=0.6, linewidths=0)
@@ -872,7 +918,7 @@ def _d_vs_covariate_figure(items: Sequence[dict[str, Any]], covariate: str) -> F
         ax.axhline(eps, color=COLOURS["eps"], lw=1.2)
         ax.set_xlim(*_window(float(x.min()), float(x.max())))
         ax.set_ylim(*_window(min(float(d.min()), eps), max(float(d.max()), eps)))
-    g.key(list(handles.values()), list(handles))
+    g.key(handles)
     return g.fig
 
 
@@ -920,7 +966,10 @@ def _eps_scan_figure(items: Sequence[dict[str, Any]]) -> Figure:
         elif arr is not None and arr[0].size == 1 and np.isfinite(arr[1]).all():
             txt = f"log10 B01 at ε = {arr[0][0]:g}: {arr[1][0]:.3g}"
         titles.append(it["label"] + (f"\n{txt}" if txt else ""))
-    g = _grid(titles, key=True, xlabel="ε", ylabel="log10 B01")
+    markers = {**{dec: Patch(color=colour) for dec, colour in DECISION_COLOURS.items()},
+               "model comparison": Line2D([], [], ls="", marker="o", color="0.4", ms=4),
+               "parameter estimation": Line2D([], [], ls="", marker="s", color="0.4", ms=4)}
+    g = _grid(titles, key=["log10 B01", "configured ε", *markers], xlabel="ε", ylabel="log10 B01")
     handles: dict[str, Any] = {}
     for ax, it, arr in zip(g.axes, items, arrays, strict=False):
         if arr is None:
@@ -945,15 +994,18 @@ def _eps_scan_figure(items: Sequence[dict[str, Any]]) -> Figure:
         ax.xaxis.set_major_formatter(_COMPACT)
         ax.xaxis.set_minor_locator(ticker.NullLocator())
         finite = lb[np.isfinite(lb)]
-        ax.yaxis.set_major_locator(ticker.FixedLocator(symlog_ticks(*(_window(float(finite.min()), float(
-            finite.max())) if finite.size else (-1.0, 1.0)))))
+        ylo, yhi = min(float(finite.min(initial=0.0)), 0.0), max(float(finite.max(initial=0.0)), 0.0)
+        ax.yaxis.set_major_locator(ticker.FixedLocator(symlog_ticks(ylo, yhi)))
+        # the curve and the zero line in the upper 3/4 of the panel, the decision markers below them
+        scale = ax.yaxis.get_transform()
+        slo, shi = scale.transform([ylo, yhi])
+        span = (shi - slo) or 1.0
+        ax.set_ylim(*scale.inverted().transform([slo - span / 3, shi + span / 20]))
         ax.yaxis.set_major_formatter(_COMPACT)
         ax.yaxis.set_minor_locator(ticker.NullLocator())
         lo, hi = float(e.min()), float(e.max())
         ax.set_xlim(*((lo / 1.15, hi * 1.15) if hi > lo else (lo / 2, lo * 2)))
-    for dec, colour in DECISION_COLOURS.items():
-        handles[dec] = Patch(color=colour)
-    handles["model comparison"] = Line2D([], [], ls="", marker="o", color="0.4", ms=4)
-    handles["parameter estimation"] = Line2D([], [], ls="", marker="s", color="0.4", ms=4)
-    g.key(list(handles.values()), list(handles))
+    if handles:
+        handles.update(markers)
+    g.key(handles)
     return g.fig
