@@ -3,12 +3,14 @@
 Every function takes plain arrays/dicts (from the study's records) and returns PNG bytes;
 :func:`png_data_uri` turns them into an inline ``data:`` URI for the HTML.
 
-Speed: a figure is a bare Agg :class:`~matplotlib.figure.Figure` (no pyplot) whose panels sit at
-fixed positions computed in inches (:func:`_grid`), with every title, axis label and the key at a
-fixed place, so that drawing never measures text to lay it out (matplotlib's automatic title and
-label placement measure every tick label of every panel); titles are wrapped to their panel's width
-beforehand, so they cannot run into the next panel. The PNG is encoded from the RGB canvas with a
-fast zlib level (:data:`PNG_COMPRESS_LEVEL`).
+Speed (``bench/bench_figures.py``): a figure is a bare Agg :class:`~matplotlib.figure.Figure` (no
+pyplot) whose panels sit at positions computed in inches (:func:`_grid`), every title, axis label
+and the key at a fixed place, so that drawing never measures text to lay it out (matplotlib's
+automatic title and label placement measures every tick label of every panel); titles are wrapped
+to their panel's width beforehand, so they cannot run into the next panel. A figure of the same size
+is emptied and drawn again rather than made anew (:func:`_take`: its axes, ticks and renderer are
+kept), plain text is rasterized in one FreeType call and its bitmap kept (:class:`_Renderer`), and
+the PNG is encoded from the RGB canvas at a fast zlib level (:data:`PNG_COMPRESS_LEVEL`).
 
 Readability: every axis is labelled; posterior panels zoom on the posterior, and when the limit
 (ε, or c for coverage) lies far outside that window an overview strip on top of the panel shows
@@ -38,7 +40,7 @@ from matplotlib.transforms import Bbox, ScaledTranslation
 from PIL import Image
 
 DPI = 72
-#: zlib level of the PNGs: 3 encodes faster than the default 6 (a third less time) for ~9 % more bytes
+#: zlib level of the PNGs: 3 takes a quarter less time than the default 6 for ~9 % more bytes
 PNG_COMPRESS_LEVEL = 3
 COLOURS = {
     "reference": "#1f77b4",
@@ -48,6 +50,8 @@ COLOURS = {
     "hdi": "black",
     "data": "0.35",
 }
+#: opacity of the shaded H0 region (the ROPE [0, ε] of θ_l)
+REGION_ALPHA = 0.18
 DECISION_COLOURS = {"valid": "#2ca02c", "inconclusive": "#e6b800", "invalid": "#d62728"}
 NCOLS = 4
 #: width and height of one metric panel's cell [in]
@@ -681,14 +685,14 @@ def _posterior_panel(ax, draws: np.ndarray, hdi, threshold: float, region: tuple
     ax.set_xlim(a, b)
     ra, rb = max(region[0], a if z.overview else -np.inf), min(region[1], b if z.overview else np.inf)
     if ra < rb:  # where the window shows the H0 region
-        handles.setdefault(names["region"], ax.axvspan(ra, rb, color=COLOURS["rope"], alpha=0.15))
+        handles.setdefault(names["region"], ax.axvspan(ra, rb, color=COLOURS["rope"], alpha=REGION_ALPHA))
     if z.overview is None:
         handles.setdefault(names["threshold"], ax.axvline(threshold, color=COLOURS["eps"], lw=1.2))
     if hdi is not None:
         (bar,) = ax.plot(hdi, [0.05 * peak] * 2, color=COLOURS["hdi"], lw=3, solid_capstyle="butt")
         handles.setdefault(names["hdi"], bar)
     if z.overview is not None:
-        _overview_strip(ax, z, draws, hdi, threshold, region, symbol, handles, names["window"])
+        _overview_strip(ax, z, draws, hdi, threshold, region, symbol, handles, names)
     return z
 
 
@@ -697,7 +701,7 @@ STRIP = (0.04, 0.76, 0.92, 0.12)
 
 
 def _overview_strip(ax, z: Zoom, draws, hdi, threshold, region, symbol: str, handles: dict,
-                    window_name: str) -> None:
+                    names: Mapping[str, str]) -> None:
     """The strip on top of a zoomed panel: the whole range from the posterior to the threshold on one
     scale, with the H0 region, the threshold, the HDI (or the draws' range) and the zoomed window;
     drawn in the panel's axes coordinates (a scale of its own, no second axes)."""
@@ -711,10 +715,12 @@ def _overview_strip(ax, z: Zoom, draws, hdi, threshold, region, symbol: str, han
     ax.add_artist(Rectangle((x0, y0), w, h, transform=T, facecolor="white", edgecolor="0.45", lw=0.6))
     ra, rb = at(region[0]), at(region[1])
     if rb > ra:
-        ax.add_artist(Rectangle((ra, y0), rb - ra, h, transform=T, color=COLOURS["rope"], alpha=0.25, lw=0))
-    ax.plot([at(threshold)] * 2, [y0, y0 + h], transform=T, color=COLOURS["eps"], lw=1.4)
+        handles.setdefault(names["region"], ax.add_artist(Rectangle(
+            (ra, y0), rb - ra, h, transform=T, color=COLOURS["rope"], alpha=REGION_ALPHA, lw=0)))
+    handles.setdefault(names["threshold"], ax.plot([at(threshold)] * 2, [y0, y0 + h], transform=T,
+                                                   color=COLOURS["eps"], lw=1.2)[0])
     za, zb = at(z.main[0]), at(z.main[1])
-    handles.setdefault(window_name, ax.add_artist(Rectangle(
+    handles.setdefault(names["window"], ax.add_artist(Rectangle(
         (za, y0 + 0.15 * h), max(zb - za, 0.002), 0.7 * h, transform=T, facecolor="none", edgecolor="0.35",
         lw=0.8)))
     span = hdi if hdi is not None else (float(draws.min()), float(draws.max()))
@@ -920,9 +926,6 @@ def _d_vs_covariate_figure(items: Sequence[dict[str, Any]], covariate: str) -> F
         ax.set_ylim(*_window(min(float(d.min()), eps), max(float(d.max()), eps)))
     g.key(handles)
     return g.fig
-
-
-_DEC_Y = {"valid": 0, "inconclusive": 1, "invalid": 2}
 
 
 def eps_scan_grid(items: Sequence[dict[str, Any]]) -> bytes:
