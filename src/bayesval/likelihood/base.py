@@ -11,7 +11,12 @@ family's name:
 * the same model in two forms, NumPy (``loglike``, for quadrature and bridge sampling) and PyMC
   (``pymc_dist``, for NUTS and posterior predictive sampling), which must agree to float precision;
 * the alternative parameterisation by the expected value E[y] (thesis §6.3, future work):
-  ``parameterisation="mean"`` makes θ the mean of the distribution instead of its location.
+  ``parameterisation="mean"`` makes θ the mean of the distribution instead of its location;
+* which data it can model (``domain``, a named constraint; ``check_support`` raises before any
+  fit or sampler sees data outside it), where its log-likelihood has kinks in θ (``kinks``, for
+  quadrature breakpoints), and when a fit is degenerate (``degeneracy``, for the ranking);
+* its prior scheme (``priors``: ``"default"`` or ``"thesis"``, chosen when the family is made) and
+  where the default priors deviate from the thesis's (``prior_deviations``).
 
 Shapes: ``y`` is a 1-D array of observations; ``theta`` and each nuisance value are arrays that
 broadcast against each other (a grid, or a vector of posterior draws); ``loglike`` sums over ``y``
@@ -27,6 +32,10 @@ from typing import ClassVar, Literal, Protocol
 
 import numpy as np
 from scipy import stats
+
+from bayesval.errors import ParameterError
+from bayesval.likelihood import constraints
+from bayesval.likelihood.constraints import Constraint
 
 Parameterisation = Literal["location", "mean"]
 #: θ, nuisance dict → Σ_i log p(y_i | θ, nuisance) for one prepared dataset (see ``loglike_function``).
@@ -107,6 +116,67 @@ class Family(ABC):
     location: ClassVar[str]
     #: one-line definition of θ_l and of the nuisance treatment, with the thesis equation.
     location_doc: ClassVar[str]
+    #: the values y the family can model (numpyro's ``support``; :meth:`support` gives the
+    #: support of one fitted distribution).
+    domain: ClassVar[Constraint] = constraints.real
+    #: the prior scheme of this instance, "default" or "thesis" (see ``nuisance_priors``).
+    priors: str = "default"
+
+    def __init__(self, priors: str = "default") -> None:
+        if priors not in ("default", "thesis"):
+            raise ParameterError("priors", priors, "must be 'default' or 'thesis'", source=self.name)
+        self.priors = priors
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(priors={self.priors!r})"
+
+    # ----- data -------------------------------------------------------------------------------
+    def check_support(self, y, source: str = "argument") -> np.ndarray:
+        """``y`` as a 1-D float array, or ParameterError naming the first value outside
+        :attr:`domain` (NaN and ±inf included), its index, the family and its support."""
+        y = np.asarray(y, dtype=float)
+        if y.ndim != 1:
+            raise ParameterError("y", f"shape {y.shape}", f"must be one-dimensional for {self.name}",
+                                 source=source)
+        bad = ~self.domain.check(y)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            what = "not a finite number" if not np.isfinite(y[i]) else "outside the support"
+            raise ParameterError(f"y[{i}]", float(y[i]),
+                                 f"{what}: the support of {self.name} is {self.domain} "
+                                 f"({int(bad.sum())} of {y.size} values outside)", source=source)
+        return y
+
+    def logpdf(self, y, **native) -> np.ndarray:
+        """log density at ``y`` for native parameters (broadcast); scipy's unless a family has a
+        more accurate form. :meth:`loglike`, :meth:`fit` and the ranking use it."""
+        return self.scipy_dist.logpdf(y, **native)
+
+    def cdf(self, y, **native) -> np.ndarray:
+        """CDF at ``y`` for native parameters (broadcast); scipy's unless a family has a more
+        accurate form (the ranking's Kolmogorov–Smirnov statistic uses it)."""
+        return self.scipy_dist.cdf(y, **native)
+
+    def kinks(self, y: np.ndarray, constants: dict[str, float] | None = None,
+              parameterisation: Parameterisation = "location",
+              nuisance: dict[str, float] | None = None) -> np.ndarray:
+        """Sorted θ values where θ ↦ log p(y | θ, η) is not smooth (a kink or a jump), for
+        quadrature breakpoints: the data points of the Laplace, asymmetric Laplace and triangular
+        families, the support edges where they move with θ. With scalar ``nuisance`` η: the kinks
+        at that η; without: those of the marginal m(θ) = ∫ p(y | θ, η) p(η) dη (kinks whose place
+        moves with η are smoothed out there). Empty by default (a smooth family)."""
+        return np.empty(0)
+
+    def prior_deviations(self) -> list[dict[str, str]]:
+        """Where this family's default priors deviate from the thesis's: one dict per parameter
+        with ``parameter``, ``default``, ``thesis``, ``reason`` (and ``thesis_source``, the clause).
+        The same list whatever :attr:`priors` this instance carries. Empty by default."""
+        return []
+
+    def degeneracy(self, params: dict[str, float], y: np.ndarray) -> str | None:
+        """Why the fit with native ``params`` to ``y`` is degenerate (a shape run off to a limit,
+        a spread collapsed to a spike, θ_l at a sample extreme), or None if it is not (the default)."""
+        return None
 
     # ----- fitting (§4.3) -------------------------------------------------------------------
     @abstractmethod
@@ -151,7 +221,7 @@ class Family(ABC):
         kw = {k: np.broadcast_to(np.asarray(v, dtype=float), shape)[..., None]
               for k, v in self.native(theta, nuisance, constants, parameterisation).items()}
         with np.errstate(all="ignore"):
-            lp = self.scipy_dist.logpdf(y, **kw).sum(axis=-1)
+            lp = self.logpdf(y, **kw).sum(axis=-1)
         return np.where(np.isfinite(lp), lp, -np.inf)
 
     def loglike_function(self, y: np.ndarray, constants: dict[str, float] | None = None,

@@ -22,6 +22,14 @@ to rank skew normal above beta on data that really are beta):
 A family whose fit fails, whose support excludes the data, that exceeds its time budget or whose
 metrics are not finite is kept as a *skipped* row with the reason; skipped rows come last.
 Results are deterministic (no random starts).
+
+Degenerate fits: a fitted family whose shape ran off to a limit (e.g. skew normal |α| > 10⁶, a
+half-normal in disguise), whose spread collapsed below 10⁻⁶·sd(y), or whose θ_l sits at a sample
+extreme (within 10⁻⁶ of the data's range of min y or max y) keeps its rank, with the reason in
+``RankRow.degenerate``; ``Ranking.candidates`` are the ranked families that are not degenerate,
+the ones a verdict may rest on. Each family declares what degenerate means for it
+(:meth:`bayesval.likelihood.base.Family.degeneracy`; bounds in
+:mod:`bayesval.likelihood.declarations`).
 """
 
 from __future__ import annotations
@@ -60,9 +68,15 @@ class RankRow:
     skipped: str | None = None
     aic_tie: bool = False          # within ΔAIC < 2 of the best AIC (and not the best)
     sse_tie: bool = False          # within the histogram noise σ_SSE of the best SSE (and not the best)
+    degenerate: str | None = None  # why the fit is degenerate (module docstring), None if it is not
+
+    @property
+    def is_degenerate(self) -> bool:
+        return self.degenerate is not None
 
     def to_dict(self) -> dict:
-        """The JSON row: ``{family, sse, aic, bic, ks, params, fit_seconds, skipped}``."""
+        """The JSON row: ``{family, sse, aic, bic, ks, params, fit_seconds, skipped}`` (callers add
+        ``degenerate`` and the tie flags where their output has them)."""
         return {"family": self.family, "sse": self.sse, "aic": self.aic, "bic": self.bic, "ks": self.ks,
                 "params": dict(self.params), "fit_seconds": self.fit_seconds, "skipped": self.skipped}
 
@@ -91,6 +105,16 @@ class Ranking:
     @property
     def ranked(self) -> tuple[RankRow, ...]:
         return tuple(r for r in self.rows if r.skipped is None)
+
+    @property
+    def candidates(self) -> tuple[RankRow, ...]:
+        """The ranked (fitted) families whose fit is not degenerate, in rank order."""
+        return tuple(r for r in self.ranked if r.degenerate is None)
+
+    @property
+    def degenerate(self) -> tuple[RankRow, ...]:
+        """The ranked families whose fit is degenerate, in rank order."""
+        return tuple(r for r in self.ranked if r.degenerate is not None)
 
     @property
     def skipped(self) -> tuple[RankRow, ...]:
@@ -138,10 +162,10 @@ def goodness_of_fit(family: Family, fit: FitResult, y: np.ndarray, bins: int = 1
     """SSE (Eq. 4.2), AIC, BIC and KS of a fit to ``y`` (definitions in the module docstring);
     ``histogram`` and ``y_sorted`` may be passed to share them between families."""
     density, centres, _ = _histogram(y, bins) if histogram is None else histogram
-    dist, params = family.scipy_dist, fit.params          # unfrozen: freezing costs ~ms per call
+    params = fit.params                                   # unfrozen: freezing costs ~ms per call
     with np.errstate(all="ignore"):
-        pdf = dist.pdf(centres, **params)
-        ks = ks_statistic(np.sort(y) if y_sorted is None else y_sorted, lambda x: dist.cdf(x, **params))
+        pdf = np.exp(family.logpdf(centres, **params))
+        ks = ks_statistic(np.sort(y) if y_sorted is None else y_sorted, lambda x: family.cdf(x, **params))
     df = bins - fit.n_free
     k, n = fit.n_free, y.size
     return {"sse": float(np.sum((pdf - density) ** 2) / df),
@@ -207,7 +231,7 @@ def rank_families(y, families: Iterable[str] | None = None, by: Metric = "sse",
             continue
         fits[fam.name] = fit
         rows.append(RankRow(fam.name, gof["sse"], gof["aic"], gof["bic"], gof["ks"], dict(fit.params),
-                            fit.fit_seconds))
+                            fit.fit_seconds, degenerate=fam.degeneracy(fit.params, y)))
 
     ok = [r for r in rows if r.skipped is None]
     noise = sse_noise(y, bins)[1]
