@@ -152,3 +152,69 @@ def test_sse_noise_matches_the_spread_of_the_true_densitys_own_sse():
     assert np.mean(sse / e0) == pytest.approx(1.0, abs=0.05)
     assert np.std(sse / e0) == pytest.approx(np.mean(sigma / e0), rel=0.15)
     assert rank_families(y, families=["norm"]).sse_noise == pytest.approx(sigma[-1])
+
+
+# ----- degenerate fits -------------------------------------------------------------------------
+def _half_normal_data(n: int = 1000, seed: int = 3) -> np.ndarray:
+    """Data a skew normal can only fit degenerately: 0.01 + |N(0, 0.02²)|, a half-normal, which is
+    the skew normal's α → ∞ limit with location = the sample minimum."""
+    return 0.01 + np.abs(np.random.default_rng(seed).normal(0.0, 0.02, n))
+
+
+def test_a_degenerate_skew_normal_fit_is_flagged_and_not_a_candidate():
+    y = _half_normal_data()
+    ranking = rank_families(y, families=["skewnorm", "halfnorm", "gamma", "lognorm", "norm"])
+    row = next(r for r in ranking.rows if r.family == "skewnorm")
+    assert abs(row.params["a"]) > 1e6                                   # the shape ran off
+    assert row.params["loc"] == pytest.approx(y.min(), abs=1e-6 * np.ptp(y))
+    assert row.is_degenerate and "a = " in row.degenerate and "sample min" in row.degenerate
+    assert "skewnorm" not in [r.family for r in ranking.candidates]
+    assert [r.family for r in ranking.degenerate] == ["skewnorm"]
+    # candidates keep the rank order of the non-degenerate fits; ranked/best are unchanged
+    others = [r.family for r in ranking.ranked if r.family != "skewnorm"]
+    assert [r.family for r in ranking.candidates] == others
+    assert ranking.best is ranking.ranked[0]
+
+
+def test_a_healthy_skew_normal_fit_is_a_candidate():
+    y = sample("skewnorm", n=1000)
+    ranking = rank_families(y, families=["skewnorm", "norm", "gamma"])
+    row = next(r for r in ranking.rows if r.family == "skewnorm")
+    assert row.degenerate is None and ranking.candidates[0].family == "skewnorm"
+
+
+def test_each_family_declares_its_degenerate_fits():
+    """A spread collapsed below 1e-6·sd(y), a shape outside its declared range, θ_l at an extreme;
+    the same values one order of magnitude inside the bounds are healthy."""
+    y = sample("laplace_asymmetric", n=500)
+    sd, mid = float(np.std(y)), float(np.median(y))
+    laplace, al = FAMILIES["laplace"], FAMILIES["laplace_asymmetric"]
+    assert "a spike" in laplace.degeneracy({"loc": mid, "scale": 1e-7 * sd}, y)
+    assert laplace.degeneracy({"loc": mid, "scale": 1e-5 * sd}, y) is None
+    assert "kappa" in al.degeneracy({"kappa": 1e-7, "loc": mid, "scale": sd}, y)
+    assert al.degeneracy({"kappa": 1e-5, "loc": mid, "scale": sd}, y) is None
+    assert "sample max" in al.degeneracy({"kappa": 1.0, "loc": float(y.max()), "scale": sd}, y)
+    assert "sample max" in al.degeneracy({"kappa": 1.0, "loc": float(np.sort(y)[-2]), "scale": sd}, y)
+    assert al.degeneracy({"kappa": 1.0, "loc": float(np.sort(y)[-3]), "scale": sd}, y) is None
+    # θ_l is the family's own location: the uniform's centre and the Pareto's mean are never extremes
+    assert FAMILIES["uniform"].degeneracy({"loc": float(y.min()), "scale": float(np.ptp(y))}, y) is None
+    # the positive families' θ_l is E[y]; the triangular's is the mode c
+    assert FAMILIES["triang"].degeneracy({"c": float(y.min()), "loc": 0.0, "scale": 1.0}, y) is not None
+
+
+def test_one_sided_data_put_the_asymmetric_laplace_location_next_to_the_sample_minimum():
+    """Its MLE is an order statistic with data on both sides: here the second smallest datum, one
+    datum beyond it — the edge of the sample, flagged."""
+    y = 0.01 + stats.expon.rvs(scale=0.02, size=1000, random_state=np.random.default_rng(8))
+    ranking = rank_families(y, families=["laplace_asymmetric", "expon", "gamma"])
+    row = next(r for r in ranking.rows if r.family == "laplace_asymmetric")
+    assert row.params["loc"] == np.sort(y)[1] and "sample min (1 of 1000 data beyond it)" in row.degenerate
+    assert [r.family for r in ranking.candidates] == [r.family for r in ranking.ranked
+                                                      if r.family != "laplace_asymmetric"]
+
+
+def test_a_theta_outside_the_sample_or_not_finite_is_degenerate():
+    """A positive family whose fitted mean lies beyond the data, or does not exist (Pareto α ≤ 1)."""
+    y = sample("norm", n=500) + 1.0                                    # data around 1.3, spread 0.1
+    assert "beyond the sample min" in FAMILIES["halfnorm"].degeneracy({"loc": 0.0, "scale": 0.5}, y)
+    assert "no finite" in FAMILIES["pareto"].degeneracy({"b": 0.9, "loc": 0.0, "scale": 1.0}, y)

@@ -39,7 +39,8 @@ PRIOR_SCHEMES: tuple[str, ...] = ("default", "thesis")
 SHAPE_BOUND = 1e6
 #: a fitted spread (a scale in the units of y) below SPREAD_FLOOR·sd(y) is a spike, not a fit.
 SPREAD_FLOOR = 1e-6
-#: a fitted θ_l within EXTREME_TOL·(max y − min y) of min y or max y sits at a sample extreme.
+#: a fitted θ_l sits at a sample extreme when at most one datum lies more than
+#: EXTREME_TOL·(max y − min y) below it (or above it).
 EXTREME_TOL = 1e-6
 
 

@@ -25,7 +25,7 @@ Results are deterministic (no random starts).
 
 Degenerate fits: a fitted family whose shape ran off to a limit (e.g. skew normal |α| > 10⁶, a
 half-normal in disguise), whose spread collapsed below 10⁻⁶·sd(y), or whose θ_l sits at a sample
-extreme (within 10⁻⁶ of the data's range of min y or max y) keeps its rank, with the reason in
+extreme (at most one datum beyond it) keeps its rank, with the reason in
 ``RankRow.degenerate``; ``Ranking.candidates`` are the ranked families that are not degenerate,
 the ones a verdict may rest on. Each family declares what degenerate means for it
 (:meth:`bayesval.likelihood.base.Family.degeneracy`; bounds in

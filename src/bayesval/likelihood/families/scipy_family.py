@@ -150,7 +150,9 @@ class ScipyFamily(Family):
 
     def degeneracy(self, params: dict[str, float], y: np.ndarray) -> str | None:
         """A fitted spread below SPREAD_FLOOR·sd(y), a value outside its declared ``healthy``
-        range, or θ_l within EXTREME_TOL·range(y) of min y or max y (declarations module)."""
+        range, or θ_l at a sample extreme: at most one datum lies beyond it (more than
+        EXTREME_TOL·range(y) away) — an order-statistic MLE such as the asymmetric Laplace's
+        cannot sit on the extreme itself, only next to it (declarations module)."""
         y = np.asarray(y, dtype=float)
         spread = sd(y)
         reasons = []
@@ -164,11 +166,15 @@ class ScipyFamily(Family):
                 reasons.append(f"{p.name} = {v:.3g} outside [{p.healthy[0]:g}, {p.healthy[1]:g}]")
         with np.errstate(all="ignore"):
             theta = self.fitted_theta(params)
-        lo, hi = float(np.min(y)), float(np.max(y))
-        tol = EXTREME_TOL * (hi - lo)
-        for label, extreme in (("min", lo), ("max", hi)):
-            if abs(theta - extreme) <= tol:
-                reasons.append(f"θ_l = {theta:.6g} at the sample {label} {extreme:.6g}")
+        tol = EXTREME_TOL * float(np.ptp(y))
+        if not np.isfinite(theta):
+            reasons.append(f"θ_l = {theta} (the fitted distribution has no finite θ_l)")
+        else:
+            beyond_each = (("min", int(np.sum(y < theta - tol))), ("max", int(np.sum(y > theta + tol))))
+            for label, beyond in beyond_each:
+                if beyond <= 1:
+                    reasons.append(f"θ_l = {theta:.6g} at or beyond the sample {label} "
+                                   f"({beyond} of {y.size} data beyond it)")
         return "; ".join(reasons) or None
 
     # ----- the statistical model (§4.4): θ → native -------------------------------------------
