@@ -141,3 +141,25 @@ def test_fit_recovers_a_skewed_exponnorm():
     est = get_family("exponnorm").fit(y).params
     assert est["K"] == pytest.approx(2.0, rel=0.15)
     assert est["loc"] == pytest.approx(0.03, abs=0.001)
+
+
+@pytest.mark.parametrize("K", [1e-9, 1e-3, 0.5, 20.0])
+def test_fit_score_sums_match_finite_differences_of_the_log_likelihood(K):
+    """The compiled pass behind the fit: Σ log f equals the pointwise logpdf's sum, and the score
+    ∂/∂loc = Σ(z − g')/σ, ∂/∂log σ = Σ z(z − g') − n equal central differences."""
+    from bayesval.likelihood import kernels
+
+    fam = get_family("exponnorm")
+    y = data(K, n=300)
+    ll, sg, szg, sz, sz2 = kernels.exponnorm_fit_sums(y, K, LOC, SCALE)
+    assert ll == pytest.approx(float(np.sum(fam.logpdf(y, K=K, loc=LOC, scale=SCALE))), rel=1e-13)
+
+    def total(loc, scale):
+        return float(np.sum(fam.logpdf(y, K=K, loc=loc, scale=scale)))
+
+    h = 1e-6
+    d_loc = (total(LOC + h * SCALE, SCALE) - total(LOC - h * SCALE, SCALE)) / (2 * h * SCALE)
+    d_log_s = (total(LOC, SCALE * np.exp(h)) - total(LOC, SCALE * np.exp(-h))) / (2 * h)
+    n = y.size
+    assert (sz - sg) / SCALE == pytest.approx(d_loc, rel=1e-5, abs=1e-3 / SCALE)
+    assert sz2 - szg - n == pytest.approx(d_log_s, rel=1e-5, abs=1e-3)

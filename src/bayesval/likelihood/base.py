@@ -198,7 +198,8 @@ class Family(ABC):
 
     @abstractmethod
     def nuisance_priors(self, y: np.ndarray) -> dict[str, Prior]:
-        """Unknown nuisance parameters and their priors (e.g. b, κ of Eq. 5.3); may be empty."""
+        """Unknown nuisance parameters and their priors (e.g. b, κ of Eq. 5.3) under this
+        instance's prior scheme :attr:`priors`; may be empty."""
 
     @abstractmethod
     def native(self, theta, nuisance: dict[str, np.ndarray], constants: dict[str, float],

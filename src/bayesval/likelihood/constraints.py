@@ -40,10 +40,13 @@ class Constraint:
 
     def check(self, x) -> np.ndarray:
         """Elementwise membership (False for NaN and for ±inf)."""
-        x = np.asarray(x, dtype=float)
         with np.errstate(invalid="ignore"):
-            above = x >= self.lower if self.lower_closed else x > self.lower
-            below = x <= self.upper if self.upper_closed else x < self.upper
+            return self.member(np.asarray(x, dtype=float))
+
+    def member(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`check` of a float array, without conversion (for hot loops)."""
+        above = x >= self.lower if self.lower_closed else x > self.lower
+        below = x <= self.upper if self.upper_closed else x < self.upper
         return above & below
 
     def interior(self, x) -> np.ndarray:

@@ -26,8 +26,8 @@ import numpy as np
 from scipy import special
 
 __all__ = ["HALF_LOG_2PI", "sum_log_ndtr", "sum_log1p_square", "sum_exponnorm", "exponnorm_logpdf",
-           "exponnorm_cdf", "exponnorm_g_prime", "mills", "moments", "positive_stats", "sorted_prefix",
-           "split_sums"]
+           "exponnorm_cdf", "exponnorm_g_prime", "exponnorm_fit_sums", "mills", "moments", "positive_stats",
+           "sorted_prefix", "split_sums"]
 
 HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _SQRT_HALF = math.sqrt(0.5)
@@ -210,6 +210,50 @@ def _sum_exponnorm(y, loc, K, scale, table_f, table_df):
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def _g_prime_1(u, table_f, table_df):
+    """g'(u) = φ(u)/Φ(u) + u at one point: the derivative of the interpolant h (plus u above 0),
+    the asymptotic series below the table."""
+    t = (u - _LN_LO) * _LN_PER_UNIT
+    if t >= 0.0 and t < _LN_N:
+        i = int(t)
+        s = t - i
+        dp = ((6.0 * s * s - 6.0 * s) * (table_f[i] - table_f[i + 1])
+              + (3.0 * s * s - 4.0 * s + 1.0) * table_df[i] + (3.0 * s * s - 2.0 * s) * table_df[i + 1])
+        return dp * _LN_PER_UNIT + (u if u > 0.0 else 0.0)
+    if u > 0.0:
+        phi = math.exp(-0.5 * u * u - 0.9189385332046728)
+        return u + phi / (1.0 - 0.5 * math.erfc(u * 0.7071067811865476))
+    # g(u) = −log(−u) − ½ log 2π + log S(u), S = Σ_k (−1)^k (2k − 1)!!/u^(2k): g' = −1/u + S'/S
+    inv2 = 1.0 / (u * u)
+    series, term, dseries = 1.0, 1.0, 0.0
+    for k in range(1, 12):
+        term *= -(2 * k - 1) * inv2
+        series += term
+        dseries += -2.0 * k * term / u
+    return -1.0 / u + dseries / series
+
+
+@numba.njit(cache=True, nogil=True)
+def _exponnorm_fit_sums(y, k, loc, scale, table_f, table_df):
+    """(Σ log f, Σ g'(u), Σ z·g'(u), Σ z, Σ z²) of the exponnorm at one (K, loc, scale), for the
+    maximum-likelihood fit's value and score (z = (y − loc)/scale, u = z − 1/K)."""
+    r = 1.0 / k
+    c = 1.0 / scale
+    acc = sg = szg = sz = sz2 = 0.0
+    for i in range(y.size):
+        z = (y[i] - loc) * c
+        u = z - r
+        q = -0.5 * z * z if u <= 0.0 else (0.5 * r - z) * r
+        acc += q + _h_1(u, table_f, table_df)
+        g = _g_prime_1(u, table_f, table_df)
+        sg += g
+        szg += z * g
+        sz += z
+        sz2 += z * z
+    return acc - y.size * (math.log(k) + math.log(scale)), sg, szg, sz, sz2
+
+
 @numba.njit(cache=True, nogil=True, fastmath={"reassoc", "nsz", "contract"})
 def _block_product(y, start, stop, m, c):
     """Π_{start ≤ i < stop} (1 + (c·(y_i − m))²): branch-free, so it vectorises."""
@@ -286,6 +330,12 @@ def exponnorm_logpdf(xp, y, K, loc, scale):
     k_tiny = xp.where(tiny, K, 0.0)
     lp_normal = -0.5 * z**2 - HALF_LOG_2PI - xp.log1p(-k_tiny * z)
     return xp.where(tiny, lp_normal, lp) - xp.log(scale)
+
+
+def exponnorm_fit_sums(y: np.ndarray, K: float, loc: float, scale: float) -> tuple[float, ...]:
+    """(Σ log f, Σ g'(u), Σ z·g'(u), Σ z, Σ z²) at one parameter point, for the exponnorm fit
+    (K ≥ EXPONNORM_NORMAL_K; g' from the table's interpolant, absolute error < 1e-9)."""
+    return _exponnorm_fit_sums(np.asarray(y, dtype=float), float(K), float(loc), float(scale), _H_F, _H_DF)
 
 
 def exponnorm_g_prime(u: np.ndarray) -> np.ndarray:

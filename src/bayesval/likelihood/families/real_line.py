@@ -512,15 +512,14 @@ class ExponNorm(ScipyFamily):
         # γ = 2ν³/(σ² + ν²)^{3/2}.
         n = y.size
 
-        def nll(x):
+        def nll(x):                                      # value and score in one compiled pass
             k, loc, s = np.exp(x[0]), x[1], np.exp(x[2])
-            ll = float(np.sum(self.logpdf(y, k, loc, s)))
+            if not (k > kernels.EXPONNORM_NORMAL_K and np.isfinite(loc) and 0 < s < np.inf):
+                return 1e300, np.zeros(3)
+            ll, sg, szg, sz, sz2 = kernels.exponnorm_fit_sums(y, k, loc, s)
             if not np.isfinite(ll):
                 return 1e300, np.zeros(3)
-            z = (y - loc) / s
-            gp = kernels.exponnorm_g_prime(z - 1.0 / k)
-            grad = [np.sum(gp) / k - n, np.sum(z - gp) / s, np.sum(z * (z - gp)) - n]
-            return -ll, -np.asarray(grad)
+            return -ll, -np.array([sg / k - n, (sz - sg) / s, sz2 - szg - n])
 
         sd_y, r = np.std(y), float(np.clip((max(skewness(y), 1e-3) / 2) ** (1 / 3), 0.05, 0.95))
         tau, sig = sd_y * r, sd_y * np.sqrt(1 - r**2)

@@ -96,10 +96,18 @@ class ScipyFamily(Family):
         """Names of the unknown nuisance parameters (keys of :meth:`nuisance_priors`)."""
         return tuple(n.name for n in self.nuisance)
 
+    #: ``arg_constraints`` as built from ``params`` when the class is defined.
+    _constraint_of: ClassVar[dict[str, Constraint]] = {}
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "params" in cls.__dict__:
+            cls._constraint_of = {p.name: p.constraint for p in cls.params}
+
     @property
     def arg_constraints(self) -> dict[str, Constraint]:
         """Constraint of each native parameter, by scipy keyword (numpyro's ``arg_constraints``)."""
-        return {p.name: p.constraint for p in self.params}
+        return dict(self._constraint_of)
 
     @property
     def data_support(self) -> tuple[float, float, bool, bool]:
@@ -205,15 +213,16 @@ class ScipyFamily(Family):
         theta = np.asarray(theta, dtype=float)
         nuisance = {k: np.asarray(v, dtype=float) for k, v in nuisance.items()}
         with np.errstate(all="ignore"):
-            out = self._to_native(NUMPY, theta, nuisance, constants, parameterisation)
-            shape = np.broadcast_shapes(theta.shape, *(np.shape(v) for v in out.values()))
-            out = {k: np.broadcast_to(np.asarray(v, dtype=float), shape) for k, v in out.items()}
+            out = {k: np.asarray(v, dtype=float)
+                   for k, v in self._to_native(NUMPY, theta, nuisance, constants, parameterisation).items()}
+            shape = np.broadcast_shapes(theta.shape, *(v.shape for v in out.values()))
             invalid = self._invalid(theta, nuisance, constants, parameterisation, out)
-            invalid = np.zeros(shape, bool) if invalid is None else np.broadcast_to(invalid, shape)
-            constraints = self.arg_constraints
-            for k, v in out.items():
-                invalid = invalid | ~constraints[k].check(v)
-        return {k: np.where(invalid, np.nan, v) for k, v in out.items()}
+            constraints = self._constraint_of
+            for k, v in out.items():                      # on each value's own shape, then broadcast
+                bad = ~constraints[k].member(v)
+                invalid = bad if invalid is None else invalid | bad
+            invalid = np.broadcast_to(invalid, shape)
+            return {k: np.where(invalid, np.nan, v) for k, v in out.items()}
 
     def pymc_dist(self, name, theta, nuisance, constants, parameterisation="location", observed=None):
         """The PyMC counterpart (inside a ``pm.Model``) of the same mapping; numbers are made
