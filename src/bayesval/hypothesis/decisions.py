@@ -1,12 +1,15 @@
 """The decision rules, each in one place; every output (results.json, report, CLI) reads their result.
 
-* :func:`rope_decision` — parameter estimation (§2.1.4, Fig. 2.4): the HDI against the ROPE [0, ε].
+* :func:`interval_decision` — parameter estimation (§2.1.4, Fig. 2.4): an HDI against a ROPE, the
+  closed interval where H0 holds (either end may be infinite);
+  :func:`rope_decision` the thesis's case, θ_l against [0, ε] (H0: θ_l ≤ ε).
 * :func:`decide` — model comparison (§4.5): the confidence κ = p(H0 | y) against a threshold.
 * :func:`final_decision` — a test case from its metrics' decisions (§5.4.2.3).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from typing import Literal
 
@@ -21,14 +24,21 @@ DECISIONS: tuple[Decision, ...] = ("valid", "invalid", "inconclusive")
 DEFAULT_THRESHOLD = 0.90
 
 
-def rope_decision(hdi: tuple[float, float], eps: float) -> Decision:
-    """Fig. 2.4 with ROPE [0, ε]: HDI inside → valid; wholly above ε → invalid; overlapping → inconclusive."""
+def interval_decision(hdi: tuple[float, float], rope: tuple[float, float]) -> Decision:
+    """Fig. 2.4 with the ROPE [a, b] (the region of H0): HDI inside → valid; HDI disjoint from it →
+    invalid; overlapping → inconclusive. ``(-inf, ε)`` is H0: x ≤ ε; ``(c, inf)`` is H0: x ≥ c."""
     lo, hi = float(hdi[0]), float(hdi[1])
-    if hi <= eps:
+    a, b = float(rope[0]), float(rope[1])
+    if a <= lo and hi <= b:
         return "valid"
-    if lo > eps:
+    if hi < a or lo > b:
         return "invalid"
     return "inconclusive"
+
+
+def rope_decision(hdi: tuple[float, float], eps: float) -> Decision:
+    """Fig. 2.4 with ROPE [0, ε]: HDI inside → valid; wholly above ε → invalid; overlapping → inconclusive."""
+    return interval_decision(hdi, (-math.inf, eps))
 
 
 def decide(kappa: float, threshold: float = DEFAULT_THRESHOLD) -> Decision:
