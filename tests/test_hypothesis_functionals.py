@@ -243,3 +243,16 @@ def test_record_carries_the_pinned_keys():
     import json
 
     json.dumps(d, allow_nan=False)
+
+
+@pytest.mark.slow
+def test_the_issue_case_location_accepts_what_every_functional_rejects():
+    """The first 400 off-tracking samples: 96.75 % above ε = 6 %. The skew normal's location sits at
+    min d (κ ≈ 95 %, 'valid' by model comparison when this was written); the mean and the coverage
+    are invalid by both approaches, per family, family-free and family-averaged."""
+    y = DEMO["TC1/peak_low_speed_offtracking"][:400]
+    assert np.mean(y > 0.06) == pytest.approx(0.9675)
+    for family in ("skewnorm", "none", "auto"):
+        for spec in ("mean", "coverage"):
+            r = functional_hypothesis(y, spec, 0.06, family=family, random_seed=0)
+            assert (r.decision_pe, r.decision_mc) == ("invalid", "invalid"), (family, spec)

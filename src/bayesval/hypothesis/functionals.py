@@ -45,7 +45,6 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-from scipy import special
 
 from bayesval.errors import ParameterError
 from bayesval.hypothesis._inputs import as_data, as_eps, as_family, check_probability
@@ -659,10 +658,3 @@ def functional_hypothesis(y, functional: str | Functional, eps: float, family: F
         return averaged_functional(y, functional, eps, **options)
     return family_functional(y, family, functional, eps, **options)
 
-
-def log_mean_exp(log_values: np.ndarray, log_weights: np.ndarray) -> float:
-    """ln Σ_k w_k exp(v_k) for normalised log weights (−∞ entries allowed)."""
-    terms = np.asarray(log_values, dtype=float) + np.asarray(log_weights, dtype=float)
-    if np.all(terms == -np.inf):
-        return -math.inf
-    return float(special.logsumexp(terms))
