@@ -228,3 +228,12 @@ def test_kinks_of_nuisance_dependent_and_smooth_families():
     assert al.kinks(y, parameterisation="mean").size == 0                  # they move with (b, κ)
     for name in ("norm", "beta", "skewnorm", "pareto", "t", "exponnorm"):
         assert FAMILIES[name].kinks(synthetic(name, n=50)).size == 0
+
+
+def test_skew_normal_cdf_by_owens_t_equals_scipy():
+    fam = get_family("skewnorm")
+    x = np.linspace(-0.2, 0.4, 61)[:, None]
+    a = np.array([-1e3, -20.0, -3.0, 0.0, 0.7, 5.0, 20.0])[None, :]
+    got = fam.cdf(x, a=a, loc=0.05, scale=0.03)
+    assert np.allclose(got, stats.skewnorm.cdf(x, a, 0.05, 0.03), rtol=0, atol=1e-10)
+    assert np.isnan(fam.cdf(0.0, a=1.0, loc=0.0, scale=-1.0))

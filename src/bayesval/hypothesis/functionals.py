@@ -453,14 +453,16 @@ def _prior_draws(prior: Prior, size: int, rng: np.random.Generator) -> np.ndarra
 # Functionals of a family's parameters
 # --------------------------------------------------------------------------------------------
 def distribution_quantile(dist, q: float, native: dict[str, np.ndarray],
-                          start: tuple[float, float]) -> np.ndarray:
-    """The q-quantile of the scipy distribution ``dist`` at each parameter set of ``native``, by
+                          start: tuple[float, float], cdf=None) -> np.ndarray:
+    """The q-quantile of the scipy distribution ``dist`` (its cdf, or ``cdf`` where a family has a
+    faster or more accurate one) at each parameter set of ``native``, by
     inverting its cdf elementwise: the bracket ``start`` (clipped to the support) is widened until
     it holds the root, then Chandrupatla's method (``scipy.optimize.elementwise``). scipy's own
     ``ppf`` inverts element by element for several families (von Mises, exponnorm: minutes for 4000
     parameter sets). NaN where the parameters are invalid or the inversion fails."""
     from scipy.optimize import elementwise
 
+    cdf = dist.cdf if cdf is None else cdf
     keys = list(native)
     arrays = np.broadcast_arrays(*(np.asarray(native[k], dtype=float) for k in keys))
     shape = arrays[0].shape
@@ -477,7 +479,7 @@ def distribution_quantile(dist, q: float, native: dict[str, np.ndarray],
         xr = np.where(np.isfinite(hi_s), hi_s, np.maximum(start[1], lo_s + width))
 
         def f(x, *p):
-            return dist.cdf(x, **dict(zip(keys, p, strict=True))) - q
+            return cdf(x, **dict(zip(keys, p, strict=True))) - q
 
         bracket = elementwise.bracket_root(f, xl, xr, xmin=lo_s, xmax=hi_s, args=tuple(args))
         root = elementwise.find_root(f, bracket.bracket, args=tuple(args))
@@ -489,7 +491,7 @@ def distribution_quantile(dist, q: float, native: dict[str, np.ndarray],
 def _cdf(family: Family, x: float, native: dict[str, np.ndarray]) -> np.ndarray:
     """The family's cdf at ``x`` for native parameter sets (NaN where invalid)."""
     with np.errstate(all="ignore"):
-        return np.asarray(family.scipy_dist.cdf(x, **native), dtype=float)
+        return np.asarray(family.cdf(x, **native), dtype=float)
 
 
 def functional_values(functional: Functional, family: Family, theta: np.ndarray,
@@ -510,7 +512,7 @@ def functional_values(functional: Functional, family: Family, theta: np.ndarray,
     native = family.native(theta, nuisance, constants, parameterisation)
     if functional.kind == "coverage":
         return _cdf(family, eps, native)
-    return distribution_quantile(family.scipy_dist, float(functional.q), native, start)
+    return distribution_quantile(family.scipy_dist, float(functional.q), native, start, cdf=family.cdf)
 
 
 def family_h0(functional: Functional, family: Family, theta: np.ndarray, nuisance: dict[str, np.ndarray],

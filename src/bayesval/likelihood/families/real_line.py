@@ -190,6 +190,15 @@ class SkewNorm(ScipyFamily):
     def constants(self, y):
         return {}
 
+    def cdf(self, y, a, loc=0.0, scale=1.0):
+        """F(y) = Φ(z) − 2·T(z, α), z = (y − μ)/σ, with Owen's T function (Azzalini 1985, §2): scipy's
+        skewnorm.cdf integrates the density numerically in the left tail (ms per value)."""
+        with np.errstate(all="ignore"):
+            a, loc, scale = (np.asarray(v, dtype=float) for v in (a, loc, scale))
+            z = (np.asarray(y, dtype=float) - loc) / scale
+            F = np.clip(special.ndtr(z) - 2.0 * special.owens_t(z, a), 0.0, 1.0)
+        return np.where(scale > 0, F, np.nan)
+
     def _to_native(self, xp, theta, nuisance, constants, parameterisation):
         sigma, alpha = nuisance["sigma"], nuisance["alpha"]
         if parameterisation == "location":
