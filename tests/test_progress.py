@@ -131,9 +131,33 @@ def test_reporting_resolves_booleans():
         assert isinstance(p, NullProgress)
     with reporting(True) as p:
         assert isinstance(p, RichProgress)
-    rec = Recorder()
+    full = NullProgress()
+    with reporting(full) as p:
+        assert p is full
+    with reporting(False, warnings=True) as p:  # the command line's --no-progress: warnings only
+        assert isinstance(p, RichProgress) and not p.bars
+
+
+def test_a_progress_without_warn_still_works_and_its_warnings_go_to_warnings():
+    rec = Recorder()  # written before the protocol had warn
     with reporting(rec) as p:
-        assert p is rec
+        p.start("campaign", 2)
+        with pytest.warns(RuntimeWarning, match="campaign: a worker was lost"):
+            p.warn("campaign", "a worker was lost")
+        p.finish("campaign", 0.1)
+    assert rec.calls == [("start", "campaign", 2, 0), ("finish", "campaign")]
+
+
+def test_warnings_are_printed_with_or_without_bars():
+    for bars in (True, False):
+        con = console(False)
+        with RichProgress(con, bars=bars) as p:
+            p.start("campaign", 10)
+            p.warn("campaign", "Dask worker tcp://127.0.0.1:1 was lost")
+            p.finish("campaign", 1.0)
+        lines = con.file.getvalue().splitlines()
+        assert lines[0] == "campaign: Dask worker tcp://127.0.0.1:1 was lost"
+        assert lines[1:] == (["✓ campaign (10 samples) 1.0 s"] if bars else [])
 
 
 def test_cli_resume_without_samples_reports_the_stored_count(tmp_path):

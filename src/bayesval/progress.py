@@ -2,9 +2,11 @@
 
 The campaign, the analyses and the report report by *stage* (``"campaign"``, ``"analysis"``,
 ``"report"``): ``start`` with the total number of steps (``None`` if unknown), ``advance`` per step
-done, ``finish`` with the stage's wall time. They never draw anything themselves; the caller passes
-a :class:`Progress` — :class:`NullProgress` (silent), or :class:`RichProgress` (the command line's
-bars on stderr). ``rich`` is imported only when a :class:`RichProgress` is made.
+done, ``finish`` with the stage's wall time, and ``warn`` with what the user must hear of even without
+bars (a Dask worker lost, a stored campaign replaced). They never draw anything themselves; the
+caller passes a :class:`Progress` — :class:`NullProgress` (silent), or :class:`RichProgress` (the
+command line's bars on stderr; with ``bars=False`` only the warnings). ``rich`` is imported only when
+a :class:`RichProgress` is made.
 
 Two rules let a stage be reported by nested callers (the study starts ``"campaign"`` with the
 study's sample count, then the campaign starts it again with the stored one on ``--resume``):
@@ -35,6 +37,9 @@ class Progress(Protocol):
     def finish(self, stage: str, seconds: float) -> None:
         """Stage ``stage`` is complete after ``seconds`` of wall time."""
 
+    def warn(self, stage: str, message: str) -> None:
+        """Something the user should know during ``stage`` that does not stop it (one line)."""
+
 
 class NullProgress:
     """Progress that reports nothing."""
@@ -48,20 +53,25 @@ class NullProgress:
     def finish(self, stage: str, seconds: float) -> None:
         pass
 
+    def warn(self, stage: str, message: str) -> None:
+        pass
+
 
 class RichProgress:
     """Renders the stages as rich progress bars on ``console`` (default: stderr), one at a time.
 
     A stage with a total shows bar, steps done / total, rate and time left; one without a total (the
     report) a spinner and the time elapsed, never "0/?". On a console that is not a terminal (a log
-    file, a pipe) no bars are drawn, only one line per finished stage. Use it as a context manager
+    file, a pipe) no bars are drawn, only one line per finished stage. With ``bars=False`` (the
+    command line's ``--no-progress``) nothing is drawn but the warnings. Use it as a context manager
     (or call :meth:`close`) so a bar left running by an error is stopped.
     """
 
-    def __init__(self, console: Any = None) -> None:
+    def __init__(self, console: Any = None, bars: bool = True) -> None:
         from rich.console import Console
 
         self.console = console if console is not None else Console(stderr=True)
+        self.bars = bars
         self._bar: Any = None  # rich.progress.Progress of the running stage
         self._task: Any = None
         self._stage: str | None = None
@@ -76,7 +86,7 @@ class RichProgress:
             return
         self.close()
         self._stage, self._total = stage, total
-        if not self.console.is_terminal:
+        if not self.console.is_terminal or not self.bars:
             return
         self._bar = self._make_bar(stage, total)
         self._bar.start()
@@ -91,8 +101,16 @@ class RichProgress:
             return
         total = self._total
         self.close()
+        if not self.bars:
+            return
         size = f" ({total} {UNITS.get(stage, 'steps')})" if total is not None else ""
         self.console.print(f"[green]✓[/] {stage}{size} [dim]{seconds:.1f} s[/]", highlight=False)
+
+    def warn(self, stage: str, message: str) -> None:
+        """One yellow line ``stage: message`` (above a running bar, which keeps running)."""
+        from rich.text import Text
+
+        self.console.print(Text(f"{stage}: {message}", style="yellow"), soft_wrap=True, highlight=False)
 
     # -- lifetime
     def close(self) -> None:
@@ -150,14 +168,39 @@ class RichProgress:
         return Bar(*columns, console=self.console, transient=False)
 
 
+class _Warnings:
+    """A :class:`Progress` written before ``warn`` existed, its warnings sent to :mod:`warnings`."""
+
+    def __init__(self, progress: Any) -> None:
+        self._progress = progress
+
+    def start(self, stage: str, total: int | None = None, done: int = 0) -> None:
+        self._progress.start(stage, total, done)
+
+    def advance(self, stage: str, n: int = 1, note: str = "") -> None:
+        self._progress.advance(stage, n, note)
+
+    def finish(self, stage: str, seconds: float) -> None:
+        self._progress.finish(stage, seconds)
+
+    def warn(self, stage: str, message: str) -> None:
+        import warnings
+
+        warnings.warn(f"{stage}: {message}", RuntimeWarning, stacklevel=2)
+
+
 @contextmanager
-def reporting(progress: Progress | bool | None) -> Iterator[Progress]:
-    """``progress`` as a :class:`Progress` for the ``with`` block: an object is itself; ``True`` a
-    :class:`RichProgress` on stderr, closed at the end of the block; ``False``/``None`` silence."""
-    if progress is True:
-        with RichProgress() as bars:
+def reporting(progress: Progress | bool | None, *, warnings: bool = False) -> Iterator[Progress]:
+    """``progress`` as a :class:`Progress` for the ``with`` block: an object is itself (one without
+    ``warn`` sends its warnings to :mod:`warnings`); ``True`` a :class:`RichProgress` on stderr,
+    closed at the end of the block; ``False``/``None`` silence — or, with ``warnings=True`` (the
+    command line), a :class:`RichProgress` that prints only the warnings."""
+    if progress is True or (warnings and progress in (None, False)):
+        with RichProgress(bars=progress is True) as bars:
             yield bars
     elif progress is None or progress is False:
         yield NullProgress()
+    elif not callable(getattr(progress, "warn", None)):
+        yield _Warnings(progress)
     else:
         yield progress

@@ -74,6 +74,11 @@ class DistributionSpec(_Strict):
         """The frozen ``scipy.stats`` distribution."""
         return getattr(scipy.stats, self.distribution)(*self.args, loc=self.loc, scale=self.scale)
 
+    def __str__(self) -> str:
+        """As it is called, e.g. ``uniform(loc=0.5, scale=1)``."""
+        args = [f"{a:g}" for a in self.args] + [f"loc={self.loc:g}", f"scale={self.scale:g}"]
+        return f"{self.distribution}({', '.join(args)})"
+
 
 class TestCaseSpec(_Strict):
     """One test case: a name and overrides of the study's abstract-model parameters (Table 5.2)."""

@@ -10,12 +10,13 @@ metric. Uncertain parameters go to the model(s) that know them: names in the ref
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 import xarray as xr
 
-from bayesval.campaign.config import Study
+from bayesval.campaign.config import Study, StudyConfigError
 from bayesval.campaign.differences import relative_difference
 from bayesval.campaign.plugins import reference_for
 from bayesval.campaign.sampling import draw_samples
@@ -75,6 +76,35 @@ def split_uncertain(study: Study, reference_names: frozenset[str]) -> tuple[list
     return to_ref, to_abs
 
 
+#: a model's name for a per-sample parameter value: ``NAME`` or ``NAME[i]`` (i: index in the batch)
+_SAMPLE_FIELD = re.compile(r"(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:\[(?P<i>\d+)\])?")
+
+
+def sampled_value_error(study: Study, exc: ParameterError, names: list[str], labels: np.ndarray,
+                        model: str) -> StudyConfigError | None:
+    """A model's refusal of a value drawn for an uncertain parameter, as an error at the study key it
+    was drawn from (``uncertain.NAME``, or ``timeseries.nominal.NAME`` for the nominal run), naming
+    the sample, its value, the model's reason and the values the distribution draws; ``None`` if
+    ``exc`` is about something else. ``labels`` are the global sample indices of the batch."""
+    m = _SAMPLE_FIELD.fullmatch(str(exc.field))
+    if m is None or m["name"] not in names:
+        return None
+    name = m["name"]
+    dist = study.spec.uncertain[name]
+    label = int(labels[int(m["i"])]) if m["i"] is not None and int(m["i"]) < labels.size else None
+    value = exc.value if np.ndim(exc.value) == 0 else None
+    drawn = f" = {value:.6g}" if isinstance(value, int | float | np.number) else ""
+    if label is not None and label < 0 and name in study.spec.timeseries.nominal:
+        return study.error(("timeseries", "nominal", name), study.spec.timeseries.nominal[name],
+                           f"the {model} refuses the nominal run's value: {exc.reason}")
+    which = "the nominal run's value (the median)" if label is not None and label < 0 else (
+        f"sample {label}{drawn}" if label is not None else f"a sampled value{drawn}")
+    lo, hi = (float(x) for x in dist.frozen().support())
+    return study.error(("uncertain", name), str(dist),
+                       f"the {model} refuses {which}: {exc.reason}; this distribution draws values in "
+                       f"[{lo:g}, {hi:g}]")
+
+
 def check_study(study: Study) -> None:
     """Fail early, in the calling process, on what can only be checked with the models at hand."""
     ref = reference_for(study)
@@ -131,7 +161,10 @@ def simulate_batch(
     to_ref, to_abs = split_uncertain(study, frozenset(ref.uncertain))
     man, dt = study.manoeuvre, study.spec.dt
 
-    ref_run = ref.simulate({k: np.asarray(samples[k], float) for k in to_ref}, man, dt)
+    try:
+        ref_run = ref.simulate({k: np.asarray(samples[k], float) for k in to_ref}, man, dt)
+    except ParameterError as exc:
+        raise (sampled_value_error(study, exc, to_ref, labels, "reference model") or exc) from None
     if ref_run.sizes.get("sample") != n:
         raise SimulationError(f"reference model returned {ref_run.sizes.get('sample')} samples for {n}")
     ref_run = ref_run.assign_coords(sample=labels)
@@ -152,7 +185,11 @@ def simulate_batch(
     x_a, failed_a, reason_a, abs_runs = [], [], [], {}
     for name, params in study.test_case_params().items():
         if usable.any():
-            run = simulate_abstract(params, man, dt=dt, inputs=inputs, per_sample=per_sample)
+            try:
+                run = simulate_abstract(params, man, dt=dt, inputs=inputs, per_sample=per_sample)
+            except ParameterError as exc:
+                bad = sampled_value_error(study, exc, to_abs, labels[usable], f"abstract model ({name})")
+                raise (bad or exc) from None
             run = run.assign_coords(sample=labels[usable])
             metrics = _metrics(run, study, f"abstract ({name})")
             failed = np.asarray(run["failed"].values, bool)

@@ -169,7 +169,8 @@ class CampaignStore:
             raise ParameterError(
                 "out",
                 str(self.out_dir),
-                "already holds a campaign; pass --resume to continue it or choose another folder",
+                "already holds a campaign: pass --resume to finish it (the same study), use another "
+                f"--out, or delete {self.out_dir}",
             )
         (self.out_dir / CHUNK_DIR).mkdir(parents=True, exist_ok=True)
         manifest = {
@@ -195,8 +196,8 @@ class CampaignStore:
                 "--resume",
                 str(self.out_dir),
                 f"the folder holds another study ({m.get('study_name')!r} with different "
-                "settings, or computed by another version of the models); resume needs the same "
-                "study file and code",
+                "settings, or computed by another version of the models) and resume needs the same "
+                f"study file and code: use another --out, or delete {self.out_dir} to start afresh",
             )
         if m["n_samples"] != study.n_samples:
             raise ParameterError(
@@ -215,6 +216,24 @@ class CampaignStore:
         for folder in (self.out_dir, self.out_dir / CHUNK_DIR):
             for tmp in folder.glob(".*.tmp-*"):
                 tmp.unlink(missing_ok=True)
+
+    def is_empty(self) -> bool:
+        """No chunk of Monte Carlo samples is stored (whatever the manifest says; the nominal run is
+        one sample, recomputed in no time)."""
+        return not any((self.out_dir / CHUNK_DIR).glob("chunk-*.nc"))
+
+    def discard(self, remove_folder: bool = False) -> None:
+        """Remove what a campaign that stored no chunk wrote (manifest, nominal run, temporaries, the
+        empty ``chunks`` folder), and with ``remove_folder`` the folder itself if it is then empty;
+        other files are never touched."""
+        self.remove_temporaries()
+        self.manifest_path.unlink(missing_ok=True)
+        (self.out_dir / NOMINAL).unlink(missing_ok=True)
+        for folder in (self.out_dir / CHUNK_DIR, *((self.out_dir,) if remove_folder else ())):
+            try:
+                folder.rmdir()  # only if empty
+            except OSError:
+                pass
 
     # -- chunks
     def done(self, layout: Layout) -> set[int]:

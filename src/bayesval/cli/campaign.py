@@ -67,7 +67,7 @@ def campaign(
     stores x_I, x_A and d = |x_A − x_I|/|x_I| per sample, test case and metric in --out."""
     from bayesval.campaign import run_campaign
 
-    with reporting(progress) as bars:
+    with reporting(progress, warnings=True) as bars:
         ds = run_campaign(study, out, samples=samples, workers=workers, scheduler=scheduler, resume=resume,
                           progress=bars, chunk_size=chunk_size, processes=not threads)
     console = stdout_console(120)

@@ -46,7 +46,7 @@ def run_and_print(study, out: Path, *, options, progress: bool, **run_kwargs) ->
     from bayesval.study import run_study
 
     t0 = time.perf_counter()
-    with reporting(progress) as bars:
+    with reporting(progress, warnings=True) as bars:
         result = run_study(study, out, options=options, progress=bars, **run_kwargs)
     console = stdout_console(140)
     print_results(result, console)
