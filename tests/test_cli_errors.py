@@ -188,3 +188,49 @@ def test_errors_survive_a_trip_to_a_worker_process():
                 StudyConfigError("metrics.x.epsilon", 2.0, "must be <= 1", "study.toml", 7)):
         back = pickle.loads(pickle.dumps(err))
         assert type(back) is type(err) and str(back) == str(err) and back.source == err.source
+
+
+def _internal_error(res, log_dir: Path) -> str:
+    """Exit code 1, one line naming the exception and a log file in ``log_dir`` with the traceback."""
+    assert res.exit_code == 1, (res.exit_code, res.output)
+    lines = res.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: internal error (ZeroDivisionError: "), res.stderr
+    assert "Traceback" not in res.output and res.stdout == ""
+    logs = list(log_dir.glob("bayesval-error-*.log"))
+    assert len(logs) == 1 and str(logs[0]) in lines[0]
+    text = logs[0].read_text()
+    assert "Traceback (most recent call last)" in text and "ZeroDivisionError: a bug" in text
+    assert "bayesval 0." in text and "command: " in text
+    return lines[0]
+
+
+def test_an_internal_error_is_one_line_pointing_to_a_log_in_the_output_folder(files, monkeypatch):
+    import bayesval.campaign
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(bayesval.campaign, "run_campaign", broken)
+    out = files["tmp"] / "internal"
+    out.mkdir()
+    _internal_error(invoke("campaign", files["study"], "--out", out, "--no-progress"), out)
+
+
+def test_an_internal_error_without_an_output_folder_logs_to_the_temporary_folder(files, monkeypatch,
+                                                                                tmp_path):
+    import tempfile
+
+    import bayesval.likelihood.data
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(bayesval.likelihood.data, "read_column", broken)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    _internal_error(invoke("fit", files["data"]), tmp_path)
+
+
+def test_notes_added_on_the_way_follow_on_the_same_line():
+    err = ParameterError("f", 1, "bad")
+    err.add_note("2 of 3 chunks are stored in out")
+    assert describe(err) == "f = 1: bad; 2 of 3 chunks are stored in out"

@@ -6,15 +6,20 @@ Layout::
     # model: abstract
     # manoeuvre: {"type": "NinetyDegreeTurn", "amplitude": 0.07, ...}
     # failure: 1 state became non-finite at t = 3.2 s        (one line per failed sample)
+    # units: [1,]s,rad,m/s,rad/s,...,N[,kg,kg]
     [sample,]t,steer,vx1,yaw_rate1,...,fz_23[,m_add1,m_add2]
     0,0.0,...
 
 Columns: ``t`` [s] and every variable of :data:`bayesval.vehicles.outputs.VARIABLES` (units there);
 ``m_add1``, ``m_add2`` [kg] (constant per sample) when the run has them, so that a reference run can
 drive the abstract model (``--inputs-from``); a ``sample`` column only when the run has several
-samples. The ``manoeuvre`` comment lets ``bayesval metrics`` find the plateau of M_f; CSVs written by
-other tools may omit it, and then the steering column is taken as a tabulated input whose plateau is
-the span in which |δ| stays at its maximum.
+samples. The ``units`` comment gives each column's unit, in the order of the columns (so that in a
+spreadsheet each unit sits above its column); the column names stay bare. Reading checks it: a file
+whose units line gives another unit for a column (``vx1`` in km/h) is refused, not misread; a file
+without it (older files, other tools) is read as SI. The ``manoeuvre`` comment lets
+``bayesval metrics`` find the plateau of M_f; CSVs written by other tools may omit it, and then the
+steering column is taken as a tabulated input whose plateau is the span in which |δ| stays at its
+maximum.
 """
 
 from __future__ import annotations
@@ -31,6 +36,9 @@ from bayesval.errors import ParameterError
 from bayesval.vehicles.outputs import VARIABLES, make_dataset
 
 SAMPLE_VARS = ("m_add1", "m_add2")
+#: unit of every column a run CSV may have (SI; "1": a count or a ratio)
+UNITS: dict[str, str] = {"sample": "1", "t": "s", **{v: u for v, (u, _) in VARIABLES.items()},
+                         **dict.fromkeys(SAMPLE_VARS, "kg")}
 _MANOEUVRE_TYPES = {cls.__name__: cls for cls in (mn.Manoeuvre, mn.NinetyDegreeTurn, mn.ConstantSteer,
                                                   mn.StepSteer, mn.TabulatedSteer)}
 
@@ -71,6 +79,7 @@ def write_run_csv(run: xr.Dataset, path: str | Path, manoeuvre: mn.Manoeuvre | N
     if "failed" in run:
         for i in np.flatnonzero(run["failed"].values):
             header.append(f"failure: {i} {run['failure_reason'].values[i]}")
+    header.append("units: " + ",".join(UNITS[c] for c in cols))
     fmt = ["%d" if c == "sample" else "%.10g" for c in cols]
     with open(path, "w", encoding="utf-8") as fh:
         fh.write("".join(f"# {line}\n" for line in header))
@@ -87,6 +96,18 @@ def infer_plateau(t: np.ndarray, steer: np.ndarray, rtol: float = 1e-6) -> tuple
     k0 = int(np.argmax(at_max))
     k1 = k0 + int(np.argmin(at_max[k0:])) - 1 if not at_max[k0:].all() else t.size - 1
     return (float(t[k0]), float(t[k1])) if k1 > k0 else None
+
+
+def check_units(line: str, cols: list[str], source: str) -> None:
+    """The ``# units:`` line gives one unit per column, and bayesval's unit for every column it
+    reads (an empty unit is taken as bayesval's; columns it does not read may have any)."""
+    units = [u.strip() for u in line.split(",")]
+    if len(units) != len(cols):
+        raise ParameterError("units", line, f"gives {len(units)} units for {len(cols)} columns", source)
+    for col, unit in zip(cols, units, strict=True):
+        if unit and col in UNITS and unit != UNITS[col]:
+            raise ParameterError(col, unit, f"the units line gives this column in {unit}; bayesval reads it "
+                                 f"in {UNITS[col]} (SI): convert the column and its unit", source)
 
 
 def read_run_csv(path: str | Path) -> tuple[xr.Dataset, mn.Manoeuvre]:
@@ -118,6 +139,8 @@ def read_run_csv(path: str | Path) -> tuple[xr.Dataset, mn.Manoeuvre]:
     missing = [c for c in ("t", *VARIABLES) if c not in cols]
     if missing:
         raise ParameterError(missing[0], source, f"missing column(s) {missing}", source)
+    if "units" in meta:
+        check_units(meta["units"], cols, source)
     try:
         table = np.loadtxt(lines[body_start + 1:], delimiter=",", ndmin=2)
     except ValueError as exc:
