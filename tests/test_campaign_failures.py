@@ -138,3 +138,22 @@ def test_a_campaign_that_stored_nothing_is_replaced_with_a_warning(tmp_path):
     assert res.exit_code == 0, res.output
     assert res.stderr == f"campaign: {tmp_path} held a campaign that stored nothing; starting afresh\n"
     assert load_campaign(tmp_path).attrs["study_name"] == "test-study"
+
+
+def test_a_chunk_too_big_for_the_memory_is_refused_before_anything_runs(tmp_path):
+    from bayesval.campaign.execution import MAX_CHUNK_STEPS
+
+    long_turn = study_text(samples=200).replace('name = "ninety-degree-turn"',
+                                                'name = "ninety-degree-turn"\nduration = 1000.0')
+    text = long_turn.replace("chunk_size = 16", "chunk_size = 100")
+    steps = 100_001  # 1000 s at dt = 0.01 s
+    assert 100 * steps > MAX_CHUNK_STEPS >= 99 * steps
+    with pytest.raises(ParameterError) as info:
+        run_campaign(loads_study(text, source="s.toml"), tmp_path / "o", progress=False)
+    assert info.value.field == "chunk_size"
+    assert info.value.source == f"s.toml, line {line_of(text, 'chunk_size')}"
+    assert "at most 99 samples per chunk" in info.value.reason
+    with pytest.raises(ParameterError, match="a chunk of 100 samples") as info:
+        run_campaign(loads_study(long_turn), tmp_path / "o", progress=False, chunk_size=100)
+    assert info.value.source == "--chunk-size"
+    assert not (tmp_path / "o").exists()

@@ -93,3 +93,12 @@ def test_make_manoeuvre_by_name():
     assert isinstance(make_manoeuvre("step-steer"), StepSteer)
     with pytest.raises(ParameterError, match="manoeuvre"):
         make_manoeuvre("slalom")
+
+
+def test_a_time_grid_of_more_than_a_million_steps_is_an_error_not_an_allocation():
+    from bayesval.manoeuvres import MAX_TIME_STEPS, StepSteer
+
+    assert StepSteer(duration=10_000.0).time_grid(0.01).size == MAX_TIME_STEPS + 1
+    for duration, dt in ((1e7, 0.01), (10.0, 1e-9)):
+        with pytest.raises(ParameterError, match="more than 1,000,000: raise dt or shorten the duration"):
+            StepSteer(duration=duration).time_grid(dt)

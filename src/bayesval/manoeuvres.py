@@ -21,6 +21,10 @@ from bayesval.errors import ParameterError
 
 KMH = 1.0 / 3.6  # m/s per km/h
 
+#: most time steps a simulation may take (10^4 s at the default 0.01 s): more is a mistyped
+#: duration or time step, and would exhaust the memory instead of running
+MAX_TIME_STEPS = 1_000_000
+
 
 def _smoothstep(u: np.ndarray) -> np.ndarray:
     """Cubic ramp 3u² − 2u³ on u ∈ [0, 1], clipped outside (zero slope at both ends)."""
@@ -60,9 +64,15 @@ class Manoeuvre:
         return None
 
     def time_grid(self, dt: float) -> np.ndarray:
-        """Uniform grid 0, dt, …, duration [s]; ``duration`` must be a multiple of ``dt`` to 1e-9."""
+        """Uniform grid 0, dt, …, duration [s]; ``duration`` must be a multiple of ``dt`` to 1e-9, in at
+        most :data:`MAX_TIME_STEPS` steps."""
         _check_positive("dt", dt)
-        n = int(round(self.duration / dt))
+        steps = self.duration / dt
+        if not steps <= MAX_TIME_STEPS:
+            raise ParameterError("dt", dt, f"the manoeuvre of {self.duration:g} s would take "
+                                 f"{steps:.3g} time steps, more than {MAX_TIME_STEPS:,}: raise dt or "
+                                 "shorten the duration")
+        n = int(round(steps))
         if abs(n * dt - self.duration) > 1e-9 * max(1.0, self.duration):
             raise ParameterError("dt", dt, f"must divide the manoeuvre duration {self.duration} s")
         return np.linspace(0.0, self.duration, n + 1)

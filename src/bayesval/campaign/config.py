@@ -36,6 +36,9 @@ DEFAULT_STUDY = "thesis_90deg_turn.toml"
 #: name of the built-in open reference model in ``[reference] model``.
 BUILTIN_REFERENCE = "builtin"
 
+#: most Monte Carlo samples of a study (the thesis uses 1000; the campaign plans all of them at once)
+MAX_SAMPLES = 10_000_000
+
 
 class StudyConfigError(ParameterError):
     """A study file is invalid; ``field`` is the dotted key, ``source`` is ``"FILE, line N"``."""
@@ -147,7 +150,7 @@ class TimeseriesSpec(_Strict):
     distribution's median; the thesis plots p = 0) is always stored."""
 
     samples: Literal["auto", "all", "none"] | list[int] = "auto"
-    spread: int = Field(default=5, ge=0)
+    spread: int = Field(default=5, ge=0, le=1000)
     nominal: dict[str, float] = Field(default_factory=dict)
 
 
@@ -156,7 +159,7 @@ class StudySpec(_Strict):
 
     name: str = Field(min_length=1)
     description: str = ""
-    samples: int = Field(default=1000, gt=0)
+    samples: int = Field(default=1000, gt=0, le=MAX_SAMPLES)
     seed: int = Field(ge=0)
     dt: float = Field(default=0.01, gt=0)
     chunk_size: int = Field(default=100, gt=0)
@@ -318,8 +321,8 @@ class Study:
         """A copy with another sample count (the ``--samples`` option); ``None`` keeps it."""
         if n is None or n == self.spec.samples:
             return self
-        if not isinstance(n, int | np.integer) or n <= 0:
-            raise ParameterError("samples", n, "must be a positive integer", "--samples")
+        if not isinstance(n, int | np.integer) or isinstance(n, bool) or not 0 < n <= MAX_SAMPLES:
+            raise ParameterError("samples", n, f"must be a positive integer <= {MAX_SAMPLES:,}", "--samples")
         spec = self.spec.model_copy(update={"samples": int(n)})
         return Study(spec, self.source, self.base_dir, self._lines)
 

@@ -54,6 +54,9 @@ CONNECT_TIMEOUT = 10.0
 WORKER_TIMEOUT = 60.0
 #: seconds between two looks at the cluster while no chunk finishes
 POLL_INTERVAL = 0.5
+#: most samples × time steps in one chunk: a chunk's runs take about 400 bytes per sample and time step
+#: (reference and three test cases), so this is about 4 GB of memory in the process that runs it
+MAX_CHUNK_STEPS = 10_000_000
 
 
 class CampaignError(BayesvalError, RuntimeError):
@@ -71,6 +74,7 @@ def plan(study: Study, store: CampaignStore, *, resume: bool, chunk_size: int | 
     if resume and store.manifest_path.exists():
         return store.open_for_resume(study, chunk_size), False
     size = int(study.spec.chunk_size if chunk_size is None else chunk_size)
+    check_chunk_memory(study, size, chunk_size is not None)
     first = next(iter(study.spec.uncertain))
     values = draw_samples({first: study.spec.uncertain[first]}, np.arange(study.n_samples), study.spec.seed)[
         first
@@ -78,6 +82,20 @@ def plan(study: Study, store: CampaignStore, *, resume: bool, chunk_size: int | 
     layout = Layout(study.n_samples, size, timeseries_indices(study, values))
     store.create(study, layout)
     return layout, True
+
+
+def check_chunk_memory(study: Study, chunk_size: int, from_option: bool) -> None:
+    """A chunk of ``chunk_size`` samples holds at most :data:`MAX_CHUNK_STEPS` samples × time steps."""
+    samples = min(chunk_size, study.n_samples)
+    steps = len(study.manoeuvre.time_grid(study.spec.dt))
+    if samples * steps <= MAX_CHUNK_STEPS:
+        return
+    reason = (f"a chunk of {samples} samples × {steps:,} time steps exceeds {MAX_CHUNK_STEPS:,} sample-steps "
+              f"(about {MAX_CHUNK_STEPS * 400 / 1e9:.0f} GB of memory): at most "
+              f"{max(1, MAX_CHUNK_STEPS // steps)} samples per chunk with this manoeuvre and dt")
+    if from_option:
+        raise ParameterError("chunk_size", chunk_size, reason, "--chunk-size")
+    raise study.error(("chunk_size",), chunk_size, reason + " (or --chunk-size)")
 
 
 def _keep_in(layout: Layout, start: int, stop: int) -> np.ndarray:

@@ -66,18 +66,22 @@ def make_reference(study: Study) -> ReferenceModel:
             params = ReferenceParams().with_overrides(source=source, **ref_spec.params)
         except ParameterError as exc:
             raise study.error(("reference", "params", exc.field), exc.value, exc.reason) from None
+        except (TypeError, ValueError) as exc:  # e.g. a string where a number is needed
+            raise study.error(("reference", "params"), dict(ref_spec.params),
+                              f"not parameters of the built-in reference model: {exc}") from None
         model = Builtin(params)
     else:
         cls = load_reference_class(ref_spec.model, study.base_dir, source)
         try:
             model = cls(**ref_spec.params)
-        except ParameterError:
-            raise
-        except TypeError as exc:
+        except ParameterError as exc:
+            key = ("reference", "params", *((exc.field,) if exc.field in ref_spec.params else ()))
+            raise study.error(key, exc.value, exc.reason) from None
+        except Exception as exc:  # the user's class refuses its arguments: a study error, not a bug of ours
             raise study.error(
                 ("reference", "params"),
                 dict(ref_spec.params),
-                f"{ref_spec.model} does not accept these arguments: {exc}",
+                f"{ref_spec.model} does not accept these arguments: {type(exc).__name__}: {exc}",
             ) from None
     if not isinstance(model, ReferenceModel):
         raise study.error(
