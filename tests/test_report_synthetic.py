@@ -19,6 +19,7 @@ from scipy import stats
 
 from bayesval.errors import ParameterError
 from bayesval.hypothesis.decisions import rope_decision
+from bayesval.hypothesis.functionals import functional_hypothesis
 from bayesval.hypothesis.results import (
     Diagnostics,
     ModelComparisonResult,
@@ -29,7 +30,8 @@ from bayesval.report import figures, tables
 from bayesval.report.html import write_report
 from bayesval.serialize import jsonable
 from bayesval.study.analyse import campaign_d
-from bayesval.study.decide import decide_test_case
+from bayesval.study.decide import decide_test_case, guard
+from bayesval.study.options import AnalysisOptions
 from bayesval.study.records import (
     DataSummary,
     EpsScan,
@@ -41,6 +43,7 @@ from bayesval.study.records import (
     StudyInfo,
     StudyResult,
     TestCaseRecord,
+    ThesisTest,
 )
 from bayesval.study.results_json import document, load_results, validate_results, write_results
 
@@ -81,6 +84,7 @@ def _info() -> StudyInfo:
         test_case_descriptions={"TC1": "calibrated", "TC2": "double"},
         metrics=dict(METRICS),
         metric_labels={"peak_yaw_rate_tractor": "peak tractor yaw rate"},
+        metric_functionals={k: None for k in METRICS},
         uncertain={"payload_fraction": {"distribution": "uniform", "args": [], "loc": 0.0, "scale": 1.0}},
         abstract_params=params,
         abstract_param_units={k: UNITS[k] for k in params},
@@ -132,12 +136,17 @@ def _record(tc: str, key: str, label: str, d: np.ndarray, usable: np.ndarray, p:
                       density_x=x, density=stats.norm(**params).pdf(x))
     diverged = Note("1 samples with non-finite d (diverged runs) are not used", "data")
     notes = [diverged] if (~usable).any() else []
-    return MetricRecord(
-        tc, key, label, eps, DataSummary.of(d, usable), likelihood=lik, parameter_estimation=pe,
-        model_comparison=mc, ppc=ppc, included=not biased,
-        exclusion_reason="excluded from the decision: biased statistical model (§5.3.2.2)" if biased
-        else None,
-        notes=notes, eps_scan=scan, d=y, covariates={"payload_fraction": p[usable]}, figures=figs)
+    reason = "excluded: biased statistical model (§5.3.2.2)" if biased else None
+    thesis = ThesisTest(family="norm", priors="default", parameter_estimation=pe, model_comparison=mc,
+                        included=not biased, exclusion_reason=reason, eps_scan=scan, location_doc="θ_l = μ")
+    # the deciding test is the family-free coverage test itself: its numbers are the real ones
+    decisive = functional_hypothesis(y, "coverage", eps, "none", random_seed=0)
+    record = MetricRecord(tc, key, label, eps, DataSummary.of(d, usable), rule="thesis", likelihood=lik,
+                          ppc=ppc, thesis=thesis, decisive=decisive, included=not biased,
+                          exclusion_reason=f"excluded from the decision: {reason}" if biased else None,
+                          notes=notes, d=y, covariates={"payload_fraction": p[usable]}, figures=figs)
+    record.guard = guard(record, 0.95)
+    return record
 
 
 @pytest.fixture(scope="module")
@@ -159,7 +168,7 @@ def synthetic(tmp_path_factory) -> StudyResult:
         info=info,
         test_cases=cases,
         timings={"campaign": 1.0, "analysis": 2.0},
-        options={"rank_by": "sse", "hdi_prob": 0.95, "prior_h0": 0.5, "exclude_biased": True},
+        options=AnalysisOptions(rule="thesis").to_dict(),
         metadata={"versions": {"bayesval": "0", "python": "3"}, "seed": 7, "config_hash": info.config_hash,
                   "samples": 80},
         samples={"payload_fraction": ds["payload_fraction"].values},
@@ -207,9 +216,12 @@ def test_jsonable_turns_non_finite_into_null():
 
 def test_tables_show_final_decision_and_warnings(synthetic):
     pe = tables.pe_decision_table(synthetic.test_cases["TC2"])
-    assert pe.rows[-1][0] == "Final decision" and pe.rows[-1][4] == "Rejected"
+    assert pe.rows[-1][0] == "Final decision (thesis)" and pe.rows[-1][5] == "Rejected"
     ra = [i for i, r in enumerate(pe.rows) if r[0] == "rearward_amplification"][0]
     assert any("biased" in n for n in pe.notes[ra])
+    verdict = tables.verdict_table(synthetic.test_cases["TC2"])
+    assert verdict.rows[-1][0] == "Final decision" and verdict.rows[-1][6] == "Rejected"
+    assert verdict.rows[ra][-1] == "no" and any("biased" in n for n in verdict.notes[ra])
     html = tables.to_html(tables.mc_decision_table(synthetic.test_cases["TC1"]))
     assert 'class="ok"' in html and "log10 B01" in html
 

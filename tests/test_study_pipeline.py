@@ -10,7 +10,7 @@ from bayesval.errors import ParameterError
 from bayesval.hypothesis.decisions import final_decision, rope_decision
 from bayesval.study import AnalysisOptions, StudyInfo, analyse_campaign, analyse_metric, campaign_d
 from bayesval.study.decide import decide_test_case
-from bayesval.study.records import DataSummary, MetricRecord, TestCaseRecord
+from bayesval.study.records import DataSummary, MetricRecord, TestCaseRecord, ThesisTest
 from bayesval.study.select import MIN_PPC_EFFECTIVE_DRAWS
 
 
@@ -95,16 +95,18 @@ def test_campaign_metric_without_eps_is_an_error(tmp_path):
 def test_decide_ignores_excluded_metrics():
     from types import SimpleNamespace
 
-    def record(key, decision, included):
+    def record(key, decision, included, thesis_decision):
         summary = DataSummary.of(np.ones(3), np.ones(3, bool))
-        m = MetricRecord("TC1", key, key, 0.06, summary, included=included)
-        m.parameter_estimation = m.model_comparison = SimpleNamespace(decision=decision)
-        return m
+        test = SimpleNamespace(decision=thesis_decision)
+        return MetricRecord("TC1", key, key, 0.06, summary, included=included,
+                            decisive=SimpleNamespace(decision_pe=decision, decision_mc=decision),
+                            thesis=ThesisTest("beta", "default", test, test, included=included))
 
-    metrics = {"a": record("a", "valid", True), "b": record("b", "invalid", False)}
+    metrics = {"a": record("a", "valid", True, "invalid"), "b": record("b", "invalid", False, "invalid")}
     case = TestCaseRecord("TC1", "", {}, metrics)
     decide_test_case(case)
     assert case.decision == {"parameter_estimation": "accepted", "model_comparison": "accepted"}
+    assert case.thesis_decision == {"parameter_estimation": "rejected", "model_comparison": "rejected"}
 
 
 def test_study_view_of_the_thesis_study():

@@ -10,7 +10,20 @@ from typing import Annotated
 from rich.console import Console
 
 from bayesval.cli._app import command
-from bayesval.cli.options import AnalysisWorkers, Samples, SelectLikelihood, ShowProgress, Workers, out_folder
+from bayesval.cli.options import (
+    AnalysisWorkers,
+    Coverage,
+    Functional,
+    Priors,
+    Samples,
+    SelectLikelihood,
+    ShowProgress,
+    StudyFamily,
+    Thesis,
+    Workers,
+    analysis_options,
+    out_folder,
+)
 
 
 @command("demo")
@@ -18,7 +31,12 @@ def demo(
     out: Annotated[Path, out_folder("Output folder.")] = Path("bayesval-demo"),
     samples: Samples = None,
     workers: Workers = None,
-    select: SelectLikelihood = "ppc",
+    select: SelectLikelihood = None,
+    functional: Functional = None,
+    coverage: Coverage = None,
+    family: StudyFamily = None,
+    priors: Priors = None,
+    thesis: Thesis = False,
     analysis_workers: AnalysisWorkers = None,
     progress: ShowProgress = True,
 ) -> None:
@@ -26,12 +44,15 @@ def demo(
 
     Re-running into the same folder reuses the campaign there if this version of the models
     computed it (with --samples: that many samples); otherwise the campaign is run again."""
+    from bayesval.campaign import load_study
     from bayesval.cli.run import run_and_print
-    from bayesval.study import AnalysisOptions
 
-    options = AnalysisOptions(select=select)  # checked before anything is computed or moved
+    study = load_study(None)
+    # checked before anything is computed or moved
+    options = analysis_options(study, thesis=thesis, select=select, functional=functional, coverage=coverage,
+                               family=family, priors=priors)
     resume = _same_campaign(out / "campaign", samples)
-    run_and_print(None, out, options=options, progress=progress, samples=samples, workers=workers,
+    run_and_print(study, out, options=options, progress=progress, samples=samples, workers=workers,
                   resume=resume, analysis_workers=analysis_workers)
 
 

@@ -125,10 +125,37 @@ ShowProgress = Annotated[bool, typer.Option("--progress/--no-progress", help="Pr
 AnalysisWorkers = Annotated[int | None, typer.Option(
     "--analysis-workers", "-j", callback=checked_by(check_analysis_workers),
     help="Processes for the analyses and figures (default: one per core; 0: in this process).")]
-SelectLikelihood = Annotated[str, typer.Option(
+SelectLikelihood = Annotated[str | None, typer.Option(
     "--select-likelihood",
-    help="ppc: the best-ranked family whose posterior predictive check passes; rank: the best by SSE, as the "
-    "thesis.")]
+    help="ppc: the best-ranked family whose posterior predictive check passes (default); rank: the best by "
+    "SSE, as the thesis.")]
+Functional = Annotated[str | None, typer.Option(
+    "--functional",
+    help="What a decision is made on: coverage (H0: P(d <= eps) >= --coverage, the default), mean, median, "
+    "quantile:Q, or location (the family's θ_l, as the thesis).")]
+Coverage = Annotated[float | None, typer.Option(
+    "--coverage", help="c of the coverage functional: at least this share of the conditions within eps "
+    "(0.95).")]
+Priors = Annotated[str | None, typer.Option(
+    "--priors", help="Nuisance priors of the family-based tests: default, or thesis (Eq. 5.2, 5.3).")]
+StudyFamily = Annotated[str | None, typer.Option(
+    "--family",
+    help="What the functional's decision rests on: none (family-free, the default), auto (averaged over the "
+    "best-ranked families), selected (the chosen family) or a family name.")]
+Thesis = Annotated[bool, typer.Option(
+    "--thesis", help="Decide by the thesis's test on θ_l with its priors and its SSE selection; the "
+    "functional stands beside it.")]
+
+
+def analysis_options(study, *, thesis: bool = False, **given):
+    """The study's analysis options: its ``[analysis]`` section, with the options given on the command
+    line on top (``None``: not given) and, with ``--thesis``, the thesis's rule, priors and selection."""
+    from bayesval.study import AnalysisOptions
+
+    changes = {k: v for k, v in given.items() if v is not None}
+    if thesis:
+        changes = {"rule": "thesis", "priors": "thesis", "select": "rank", **changes}
+    return AnalysisOptions.from_study(study, source=SOURCE, **changes)
 McMethod = Annotated[str | None, typer.Option(
     "--mc-method", callback=checked_by(check_mc_method),
     help="Model comparison: default (exact integration) or model-index (the thesis's hierarchical model).")]

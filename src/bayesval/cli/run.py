@@ -12,26 +12,34 @@ import typer
 from bayesval.cli._app import command, stdout_console
 from bayesval.cli.options import (
     AnalysisWorkers,
+    Coverage,
+    Functional,
     McMethod,
+    Priors,
     Resume,
     Samples,
     Scheduler,
     SelectLikelihood,
     ShowProgress,
+    StudyFamily,
+    Thesis,
     Workers,
+    analysis_options,
     out_folder,
 )
 from bayesval.progress import reporting
 
 
 def print_results(result, console) -> None:
-    """The decision tables per test case, the summary, the wall times and the output paths."""
+    """The verdict table per test case, the summary, the wall times and the output paths."""
     from bayesval.report import tables
 
     for case in result.test_cases.values():
-        console.print(tables.to_rich(tables.pe_decision_table(case)))
-        console.print(tables.to_rich(tables.mc_decision_table(case)))
-    console.print(tables.to_rich(tables.summary_table(result)))
+        console.print(tables.to_rich(tables.verdict_table(case)))
+    summary = tables.summary_table(result)
+    console.print(tables.to_rich(summary))
+    for line in summary.footer or []:
+        console.print(line, markup=False, highlight=False)
     wall = result.timings
     shown = [k for k in ("campaign", "analysis", "report", "total") if k in wall]
     stages = ", ".join(f"{k} {wall[k]:.1f} s" for k in shown)
@@ -68,14 +76,21 @@ def run(
         "--draws", min=50, help="NUTS draws per chain (default 1000).")] = None,
     tune: Annotated[int | None, typer.Option(
         "--tune", min=50, help="NUTS tuning steps per chain (default 1000).")] = None,
-    select: SelectLikelihood = "ppc",
+    select: SelectLikelihood = None,
+    functional: Functional = None,
+    coverage: Coverage = None,
+    family: StudyFamily = None,
+    priors: Priors = None,
+    thesis: Thesis = False,
     analysis_workers: AnalysisWorkers = None,
     progress: ShowProgress = True,
 ) -> None:
     """Run a validation study end to end: campaign, likelihoods, hypothesis tests, report."""
-    from bayesval.study import AnalysisOptions
+    from bayesval.campaign import load_study
 
-    options = AnalysisOptions(exclude_biased=not include_biased, mc_method=mc_method, draws=draws, tune=tune,
-                              select=select)
-    run_and_print(study, out, options=options, progress=progress, samples=samples, workers=workers,
+    loaded = load_study(study)
+    options = analysis_options(loaded, thesis=thesis, exclude_biased=not include_biased,
+                               mc_method=mc_method, draws=draws, tune=tune, select=select,
+                               functional=functional, coverage=coverage, family=family, priors=priors)
+    run_and_print(loaded, out, options=options, progress=progress, samples=samples, workers=workers,
                   scheduler=scheduler, resume=resume, analysis_workers=analysis_workers)

@@ -99,7 +99,8 @@ def _mixture_draws(members: list[FunctionalResult], weights: np.ndarray, n: int,
 
 
 def averaged_functional(y, functional: str | Functional, eps: float, *, k: int = DEFAULT_TOP_K,
-                        ranking=None, families=None, parameterisation: str = "location",
+                        ranking=None, families=None, priors: str = "default",
+                        parameterisation: str = "location",
                         hdi_prob: float = 0.95, prior_h0: float = 0.5,
                         threshold: float = DEFAULT_THRESHOLD, draws: int = 1000, chains: int = 4,
                         prior_draws: int = DEFAULT_PRIOR_DRAWS, random_seed: int | None = None,
@@ -107,7 +108,8 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
     """PE and MC on ``functional`` averaged over the top-``k`` families (module docstring).
 
     ``ranking`` — a :class:`~bayesval.likelihood.ranking.Ranking` of ``y`` to reuse (else computed,
-    over ``families`` if given); ``draws``/``chains``/``prior_draws`` as in
+    over ``families`` if given); ``priors`` the nuisance-prior scheme of every family (``"default"`` or
+    ``"thesis"``); ``draws``/``chains``/``prior_draws`` as in
     :func:`~bayesval.hypothesis.functionals.family_functional`. The result's ``families`` lists each
     kept family's log evidence, weight and P(H0 | y); ``members`` holds their full results.
     """
@@ -139,7 +141,7 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
     for i, row in enumerate(ranking.ranked):
         if len(members) == k:
             break
-        fam = get_family(row.family)
+        fam = get_family(row.family, priors=priors)
         try:
             lz, err = _log_evidence(fam, y, eps, parameterisation)
             fit = ranking.fits.get(row.family)

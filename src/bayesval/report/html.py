@@ -32,7 +32,9 @@ table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.86em}caption{text-
 padding:.3em 0}th,td{border:1px solid #ccc;padding:.22em .5em;text-align:left;vertical-align:top}
 th{background:#f3f3f3}td.ok{color:#17661f;font-weight:600}td.bad{color:#a31515;font-weight:600}
 td.maybe{color:#8a6d00;font-weight:600}tr.note td{background:#fff8e1;color:#6b5200;font-size:.92em}
-img{max-width:100%;display:block;margin:.4em 0 1em}.warn{background:#fff8e1;border-left:4px solid #e6b800;
+img{max-width:100%;display:block;margin:.4em 0 1em}
+p.verdict{font-weight:600;font-size:1.05em;background:#f3f6fb;border-left:4px solid #4a6fa5;padding:.4em .7em}
+.warn{background:#fff8e1;border-left:4px solid #e6b800;
 padding:.4em .7em;margin:.5em 0;font-size:.9em}.footnote{font-size:.82em;color:#555}
 details{margin:.3em 0}summary{cursor:pointer}.grid{display:flex;flex-wrap:wrap;gap:1.2em}
 .grid>div{flex:1 1 380px}code{background:#f3f3f3;padding:0 .2em}
@@ -40,12 +42,30 @@ details{margin:.3em 0}summary{cursor:pointer}.grid{display:flex;flex-wrap:wrap;g
 
 
 # ----- figure items ---------------------------------------------------------------------------
+def _functional_item(m) -> dict[str, Any]:
+    """The deciding functional's posterior of one metric for :func:`figures.functional_grid`."""
+    f = m.decisive
+    if f is None or f.draws is None:
+        return {"label": m.label, "draws": None}
+    coverage = f.name.startswith("coverage")
+    level = float(f.h0.rsplit("≥", 1)[1]) if coverage else m.eps
+    item = {"label": m.label, "draws": f.draws, "hdi": f.hdi, "hdi_prob": f.hdi_prob,
+            "h0": (level, 1.0) if coverage else (0.0, m.eps), "threshold": level,
+            "decision": f.decision_pe, "xlabel": "P(d ≤ ε)" if coverage else f.h0.split(" ≤ ")[0]}
+    other = next((b for b in m.beside if b.draws is not None), None)
+    if other is not None:
+        item.update(reference=other.draws, reference_label={"auto": "family-averaged", "none": "family-free"}
+                    .get(other.family, other.family))
+    return item
+
+
 def _figures_for_test_case(case: TestCaseRecord, prior_h0: float,
                            covariate: str | None) -> dict[str, tuple[Callable[..., bytes], tuple]]:
     """The figure grids of one test case as (figure function, its arguments), to be rendered."""
-    hist, ppc, post, mi, dvx, scan = [], [], [], [], [], []
+    hist, ppc, post, mi, dvx, scan, fun = [], [], [], [], [], [], []
     for m in case.metrics.values():
         f = m.figures
+        fun.append(_functional_item(m))
         hist.append({"label": m.label, "d": m.d, "density_x": f.density_x, "density": f.density,
                      "family_name": m.likelihood.family if m.likelihood else ""})
         ppc.append({"label": m.label, "d": m.d, "predictive": f.predictive,
@@ -53,14 +73,17 @@ def _figures_for_test_case(case: TestCaseRecord, prior_h0: float,
         pe = m.parameter_estimation
         post.append({"label": m.label, "theta": f.theta, "hdi": pe.hdi if pe else None,
                      "hdi_prob": pe.hdi_prob if pe else 0.95, "eps": m.eps,
-                     "decision": m.decision("parameter_estimation")})
+                     "decision": pe.decision if pe else "inconclusive"})
         mc = m.model_comparison
         mi.append({"label": m.label, "log10_bf01": mc.log10_bf01 if mc else None,
-                   "error": mc.log10_bf01_error if mc else None, "decision": m.decision("model_comparison")})
+                   "error": mc.log10_bf01_error if mc else None,
+                   "decision": mc.decision if mc else "inconclusive"})
         if covariate:
             dvx.append({"label": m.label, "d": m.d, "x": m.covariates.get(covariate), "eps": m.eps})
-        scan.append({"label": m.label, "scan": m.eps_scan.to_dict() if m.eps_scan else None, "eps": m.eps})
+        thesis_scan = m.thesis.eps_scan if m.thesis else None
+        scan.append({"label": m.label, "scan": thesis_scan.to_dict() if thesis_scan else None, "eps": m.eps})
     out = {
+        "functional": (figures.functional_grid, (fun,)),
         "hist": (figures.d_histograms, (hist,)),
         "ppc": (figures.ppc_grid, (ppc,)),
         "posterior": (figures.posterior_grid, (post,)),
@@ -112,16 +135,45 @@ def _submit_figures(executor: Executor, result: StudyResult, runs: dict[str, Any
     return {key: executor.submit(fn, *args) for key, (fn, args) in jobs.items()}
 
 
+def _warnings_html(case: TestCaseRecord) -> str:
+    """The warnings of a test case, grouped per metric and deduplicated: those that can change a
+    decision first and highlighted, the notes after them in a collapsed list."""
+    out = ["<h3>Warnings</h3>"]
+    for m in case.metrics.values():
+        grave = [str(n) for n in m.warnings if n.affects_decision]
+        minor = [str(n) for n in m.warnings if not n.affects_decision]
+        if not grave and not minor:
+            continue
+        out.append(f"<h4>{html.escape(m.label)}</h4>")
+        out.append(_warn([f"can change the decision: {w}" for w in grave]))
+        if minor:
+            plural = "s" if len(minor) > 1 else ""
+            items = "".join(f"<li>{html.escape(w)}</li>" for w in minor)
+            out.append(f"<details><summary>{len(minor)} note{plural} that cannot change the decision"
+                       "</summary>"
+                       f"<ul>{items}</ul></details>")
+    return "".join(out) if len(out) > 1 else ""
+
+
+INFERENCE = {"none": "family-free", "auto": "family-averaged", "selected": "the selected family"}
+
+
 def _method_line(result: StudyResult) -> str:
     info, opts = result.info, result.options
     select = ("(the best-ranked family whose posterior predictive check passes), "
               if opts.get("select") == "ppc" else "(the best one, as the thesis), ")
     rank_by = str(opts.get("rank_by", "sse")).upper()
+    inference = INFERENCE.get(opts.get("family"), opts.get("family"))
+    if opts.get("rule") == "thesis":
+        decide = "the thesis's test on θ_l deciding (rule = thesis)"
+    else:
+        decide = (f"the decision on the {opts.get('functional')} of d ({inference}; coverage: H0 "
+                  f"P(d ≤ ε) ≥ {opts.get('coverage')}), the thesis's test on θ_l beside it")
     return (f"{result.metadata.get('samples')} Monte Carlo samples, seed {info.seed}, config SHA-256 "
             f"{info.config_hash[:16]}…, bayesval {result.metadata['versions'].get('bayesval')}, started "
-            f"{result.metadata.get('started', '')}. Method: Dineff (2021), chapters 4–5: relative "
-            f"differences d = |x_A − x_I| / |x_I| of each metric, likelihood ranked by {rank_by} "
-            + select + "hypotheses H0: θ_l ≤ ε vs H1: θ_l > ε.")
+            f"{result.metadata.get('started', '')}. Relative differences d = |x_A − x_I| / |x_I| of each "
+            f"metric (Dineff 2021, chapters 4–5); {decide}; the thesis's likelihood ranked by {rank_by} "
+            + select + f"priors: {opts.get('priors')}.")
 
 
 def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: str | None = None,
@@ -170,14 +222,28 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
     # per test case
     for name, case in result.test_cases.items():
         fig = {key[2]: f.result() for key, f in figs.items() if key[:2] == ("test_case", name)}
-        dec = case.decision
-        parts.append(f"<h2>{html.escape(name)}: {html.escape(case.description)} — parameter estimation "
-                     f"{html.escape(dec['parameter_estimation'])}, model comparison "
-                     f"{html.escape(dec['model_comparison'])}</h2>")
-        metric_warn = [f"{m.label}: {w}" for m in case.metrics.values() for w in m.warnings]
-        parts.append("<h3>Likelihood of d (§4.3; Fig. 5.6, Tables 5.3/5.8/5.12)</h3>")
+        parts.append(f"<h2>{html.escape(name)}: {html.escape(case.description)}</h2>")
+        parts.append(f'<p class="verdict">{html.escape(case.verdict)}</p>')
+        first = next(iter(case.metrics.values()), None)
+        if first is not None and first.rule == "thesis":
+            parts.append(_p("The thesis's test on the chosen family's location parameter θ_l decides "
+                            "(rule = thesis); the functional of d stands beside it."))
+        parts.append("<h3>Verdict: the hypothesis on the functional of d, the guard and the thesis's test "
+                     "beside it</h3>")
+        parts.append(tables.to_html(tables.verdict_table(case)))
+        parts.append(_img(fig["functional"], f"{name} posteriors of the deciding functional"))
+        beside = tables.beside_table(case)
+        if beside.rows:
+            parts.append(tables.to_html(beside))
+        if "d_vs_x" in fig:
+            parts.append(f"<h3>d against {html.escape(covariate)} with the limit ε: what the samples "
+                         "say</h3>")
+            parts.append(_img(fig["d_vs_x"], f"{name} d against {covariate}"))
+        parts.append("<h3>The thesis's test on θ_l: likelihood of d (§4.3; Fig. 5.6, "
+                     "Tables 5.3/5.8/5.12)</h3>")
         parts.append(_img(fig["hist"], f"{name} histograms of d with the chosen likelihood"))
         parts.append(tables.to_html(tables.likelihood_table(case)))
+        parts.append(tables.to_html(tables.theta_doc_table(case)))
         parts.append("<details><summary>Full likelihood rankings per metric (SSE, AIC, BIC, KS)</summary>")
         for key, m in case.metrics.items():
             if m.likelihood is not None:
@@ -193,16 +259,12 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
         parts.append("<h3>Model comparison: model index and Bayes factor (§4.5; Fig. 5.9, Table 5.7)</h3>")
         parts.append(_img(fig["model_index"], f"{name} prior and posterior of the model index"))
         parts.append(tables.to_html(tables.mc_decision_table(case)))
-        if "d_vs_x" in fig:
-            parts.append(f"<h3>d against {html.escape(covariate)} with the limit ε (beyond the thesis)</h3>")
-            parts.append(_img(fig["d_vs_x"], f"{name} d against {covariate}"))
-        parts.append("<h3>log10 B01 and the decisions as functions of ε (beyond the thesis)</h3>")
+        parts.append("<h3>The thesis's log10 B01 and decisions as functions of ε (beyond the thesis)</h3>")
         parts.append(_p("Markers below each curve: decision at that ε (green valid, yellow inconclusive, red "
                         "invalid); circles model comparison, squares parameter estimation; dotted line: the "
                         "configured ε."))
         parts.append(_img(fig["eps_scan"], f"{name} decisions against epsilon"))
-        if metric_warn:
-            parts.append("<h3>Warnings</h3>" + _warn(metric_warn))
+        parts.append(_warnings_html(case))
     timings["figures"] = time.perf_counter() - t_fig
 
     parts.append("<h2>Run</h2>")

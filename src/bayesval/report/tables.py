@@ -144,70 +144,182 @@ def ppc_table(case: TestCaseRecord) -> Table:
     for i, m in enumerate(case.metrics.values()):
         pv = m.ppc.p_values if m.ppc else {}
         verdict = "–" if m.ppc is None else ("biased" if m.ppc.biased else "ok")
-        rows.append([m.label, *[fmt(pv.get(s), 2) for s in stats_order], verdict, yes_no(m.included)])
-        if m.exclusion_reason:
-            notes[i] = [m.exclusion_reason]
-    return Table(f"{case.name}: posterior predictive checks, Bayesian p-values (Tables 5.5/5.9/5.13)",
-                 ["Metric", *[f"p ({s})" for s in stats_order], "Model", "In decision"], rows, notes)
+        family = m.thesis.family if m.thesis else "–"
+        rows.append([m.label, family, *[fmt(pv.get(s), 2) for s in stats_order], verdict, _in_thesis(m)])
+        if m.thesis is not None and m.thesis.exclusion_reason:
+            notes[i] = [f"thesis's decision: {m.thesis.exclusion_reason}"]
+    return Table(f"{case.name}: posterior predictive checks of the thesis's family, Bayesian p-values "
+                 "(Tables 5.5/5.9/5.13)",
+                 ["Metric", "Family", *[f"p ({s})" for s in stats_order], "Model", "In thesis decision"],
+                 rows, notes)
 
 
 def _failures(m: MetricRecord, steps: tuple[str, ...]) -> list[str]:
-    """The metric's analysis errors of the given steps (its decision is then inconclusive)."""
+    """The metric's analysis errors of the given steps (a decision resting on them is inconclusive)."""
     return [text + " (decision: inconclusive)" for step, text in m.failures.items() if step in steps]
 
 
-def _row_notes(m: MetricRecord, result, steps: tuple[str, ...]) -> list[str]:
+def _thesis_notes(m: MetricRecord, result, steps: tuple[str, ...]) -> list[str]:
     warn = list(result.warnings) if result is not None else []
-    warn += [m.exclusion_reason] if m.exclusion_reason else []
+    if m.thesis is not None and m.thesis.exclusion_reason:
+        warn.append(f"thesis's decision: {m.thesis.exclusion_reason}")
     return warn + _failures(m, steps)
 
 
+def _in_thesis(m: MetricRecord) -> str:
+    return yes_no(m.thesis is not None and m.thesis.included)
+
+
+def _decides(case: TestCaseRecord) -> str:
+    rule = next(iter(case.metrics.values())).rule if case.metrics else "functional"
+    return "deciding" if rule == "thesis" else "beside the decision"
+
+
 def pe_decision_table(case: TestCaseRecord) -> Table:
-    """Tables 5.6/5.10/5.14: HDI vs ROPE decision per metric and the final decision."""
+    """Tables 5.6/5.10/5.14: the thesis's HDI of θ_l vs the ROPE [0, ε] per metric and its final decision."""
     rows, notes = [], {}
     for i, m in enumerate(case.metrics.values()):
         pe = m.parameter_estimation
         hdi = pe.hdi if pe else (None, None)
-        rows.append([m.label, percent(m.eps), f"[{fmt(hdi[0], 3)}, {fmt(hdi[1], 3)}]",
-                     fmt(pe.p_h0 if pe else None, 3), m.decision("parameter_estimation").capitalize(),
-                     yes_no(m.included)])
-        warn = _row_notes(m, pe, ("likelihood", "parameter_estimation"))
+        decision = pe.decision if pe else "inconclusive"
+        rows.append([m.label, percent(m.eps), m.thesis.family if m.thesis else "–",
+                     f"[{fmt(hdi[0], 3)}, {fmt(hdi[1], 3)}]", fmt(pe.p_h0 if pe else None, 3),
+                     decision.capitalize(), _in_thesis(m)])
+        warn = _thesis_notes(m, pe, ("likelihood", "parameter_estimation"))
         if warn:
             notes[i] = warn
-    rows.append(["Final decision", "", "", "", case.decision["parameter_estimation"].capitalize(), ""])
-    return Table(f"{case.name}: parameter estimation, 95 % HDI vs ROPE [0, ε] (Tables 5.6/5.10/5.14)",
-                 ["Metric", "ε", "HDI of θ_l", "P(θ_l ≤ ε | d)", "Decision", "In decision"], rows, notes)
+    rows.append(["Final decision (thesis)", "", "", "", "",
+                 case.thesis_decision.get("parameter_estimation", "inconclusive").capitalize(), ""])
+    return Table(f"{case.name}: thesis (θ_l), parameter estimation, 95 % HDI vs ROPE [0, ε] "
+                 f"(Tables 5.6/5.10/5.14; {_decides(case)})",
+                 ["Metric", "ε", "Family", "HDI of θ_l", "P(θ_l ≤ ε | d)", "Decision", "In thesis decision"],
+                 rows, notes)
 
 
 def mc_decision_table(case: TestCaseRecord) -> Table:
-    """Tables 5.7/5.11/5.15: log10 B01, confidence κ, evidence category, decision per metric."""
+    """Tables 5.7/5.11/5.15: the thesis's log10 B01, confidence κ, evidence category, decision per metric."""
     rows, notes = [], {}
     for i, m in enumerate(case.metrics.values()):
         mc = m.model_comparison
         if mc is None:
-            rows.append([m.label, percent(m.eps), "–", "–", "–", "–", "Inconclusive", yes_no(m.included)])
+            rows.append([m.label, percent(m.eps), "–", "–", "–", "–", "Inconclusive", _in_thesis(m)])
         else:
             err = mc.log10_bf01_error
             shown = err is not None and math.isfinite(err)
             lb = fmt(mc.log10_bf01, 4) + (f" ± {fmt(err, 2)}" if shown else "")
             bf = fmt(mc.bf01, 3) if mc.bf01 is not None else (mc.bf01_bound or "–")
             rows.append([m.label, percent(m.eps), lb, bf, percent(mc.confidence, 1), mc.category,
-                         mc.decision.capitalize(), yes_no(m.included)])
-        warn = _row_notes(m, mc, ("likelihood", "model_comparison"))
+                         mc.decision.capitalize(), _in_thesis(m)])
+        warn = _thesis_notes(m, mc, ("likelihood", "model_comparison"))
         if warn:
             notes[i] = warn
-    rows.append(["Final decision", "", "", "", "", "", case.decision["model_comparison"].capitalize(), ""])
-    return Table(f"{case.name}: model comparison, Bayes factor and confidence (Tables 5.7/5.11/5.15)",
-                 ["Metric", "ε", "log10 B01", "B01", "Confidence κ", "Evidence", "Decision", "In decision"],
-                 rows, notes)
+    rows.append(["Final decision (thesis)", "", "", "", "", "",
+                 case.thesis_decision.get("model_comparison", "inconclusive").capitalize(), ""])
+    return Table(f"{case.name}: thesis (θ_l), model comparison, Bayes factor and confidence "
+                 f"(Tables 5.7/5.11/5.15; {_decides(case)})",
+                 ["Metric", "ε", "log10 B01", "B01", "Confidence κ", "Evidence", "Decision",
+                  "In thesis decision"], rows, notes)
+
+
+def _bf_text(f) -> str:
+    if f.log10_bf01 is None:
+        return "–"
+    text = fmt(f.log10_bf01, 4)
+    if f.log10_bf01_error is not None and math.isfinite(f.log10_bf01_error) and f.log10_bf01_error > 0:
+        text += f" ± {fmt(f.log10_bf01_error, 2)}"
+    return {"lower": "≥ ", "upper": "≤ "}.get(f.p_h0_bound or "", "") + text
+
+
+def _inference(family: str) -> str:
+    return {"none": "family-free", "auto": "family-averaged"}.get(family, family)
+
+
+def verdict_table(case: TestCaseRecord) -> Table:
+    """The deciding test per metric: H0 on the functional, the samples' own share within ε and mean
+    (the guard), the posterior's HDI and P(H0 | d) (parameter estimation), log10 B01 and κ (model
+    comparison), the thesis's decisions beside them, and the final decisions."""
+    rows, notes = [], {}
+    for i, m in enumerate(case.metrics.values()):
+        f = m.decisive
+        g = m.guard
+        thesis = (f"{m.thesis.decision('parameter_estimation')} / {m.thesis.decision('model_comparison')}"
+                  if m.thesis else "–")
+        rows.append([
+            m.label,
+            f.h0 if f is not None else m.functional,
+            percent(g.share_within_eps) if g else "–",
+            fmt(g.sample_mean, 3) if g else "–",
+            f"[{fmt(f.hdi[0], 3)}, {fmt(f.hdi[1], 3)}]" if f else "–",
+            fmt(f.p_h0, 3) if f else "–",
+            m.decision("parameter_estimation").capitalize(),
+            _bf_text(f) if f else "–",
+            percent(f.kappa, 1) if f else "–",
+            m.decision("model_comparison").capitalize(),
+            "agrees" if g is None or g.agrees else "DISAGREES",
+            thesis,
+            yes_no(m.included),
+        ])
+        warn = [str(n) for n in m.warnings if n.affects_decision]
+        if m.exclusion_reason:
+            warn.append(m.exclusion_reason)
+        if warn:
+            notes[i] = list(dict.fromkeys(warn))
+    first = next(iter(case.metrics.values()), None)
+    how = (f"{_inference(first.decisive.family)}, {first.decisive.method}" if first and first.decisive
+           else "")
+    thesis_final = " / ".join(case.thesis_decision.get(a, "inconclusive") for a in ("parameter_estimation",
+                                                                                     "model_comparison"))
+    rows.append(["Final decision", "", "", "", "", "", case.decision["parameter_estimation"].capitalize(),
+                 "", "", case.decision["model_comparison"].capitalize(), "", thesis_final, ""])
+    rule = first.rule if first else "functional"
+    title = (f"{case.name}: verdict by the thesis's test on θ_l (rule = thesis)" if rule == "thesis" else
+             f"{case.name}: verdict on the functional of d ({how})")
+    return Table(title, ["Metric", "H0", "d ≤ ε", "mean d", "HDI", "P(H0 | d)", "Parameter estimation",
+                         "log10 B01", "κ", "Model comparison", "Guard", "Thesis θ_l (PE / MC)",
+                         "In decision"], rows, notes)
+
+
+def beside_table(case: TestCaseRecord) -> Table:
+    """The same functional by the other inference (family-averaged beside family-free, or the reverse),
+    with the families' log evidence and weights."""
+    rows = []
+    for m in case.metrics.values():
+        for f in m.beside:
+            fams = ", ".join(f"{w.family} {percent(w.weight, 1)}" for w in (f.families or [])
+                             if w.weight >= 1e-3)
+            rows.append([m.label, _inference(f.family), f.h0, f"[{fmt(f.hdi[0], 3)}, {fmt(f.hdi[1], 3)}]",
+                         fmt(f.p_h0, 3), f.decision_pe.capitalize(), _bf_text(f), percent(f.kappa, 1),
+                         f.decision_mc.capitalize(), fams or "–"])
+    return Table(f"{case.name}: the same hypothesis by the other inference (beside the decision)",
+                 ["Metric", "Inference", "H0", "HDI", "P(H0 | d)", "Parameter estimation", "log10 B01", "κ",
+                  "Model comparison", "Families (weight ≥ 0.1 %)"], rows)
+
+
+def theta_doc_table(case: TestCaseRecord) -> Table:
+    """How to read θ_l: what the location parameter is in each family the thesis's test uses here, and
+    where its priors differ from the thesis's (with the reason)."""
+    seen: dict[str, list[str]] = {}
+    for m in case.metrics.values():
+        if m.thesis is not None and m.thesis.family not in seen:
+            devs = [f"{d['parameter']}: {d['default']} instead of {d['thesis']} ({d['reason']})"
+                    for d in m.thesis.prior_deviations]
+            same = "the thesis's priors" if m.thesis.priors == "thesis" else "as the thesis"
+            seen[m.thesis.family] = [m.thesis.location_doc or "", "; ".join(devs) or same]
+    rows = [[fam, doc, dev] for fam, (doc, dev) in seen.items()]
+    return Table(f"{case.name}: how to read θ_l — the location parameter of each family, and its priors",
+                 ["Family", "θ_l and the nuisance parameters", "Priors against the thesis's (Eq. 5.2, 5.3)"],
+                 rows)
 
 
 def summary_table(result: StudyResult) -> Table:
-    """Final decision per test case and approach."""
-    rows = [[name, *(tc.decision[a].capitalize() for a in ("parameter_estimation", "model_comparison")),
+    """Final decision per test case and approach, the thesis's beside it, and the verdict line."""
+    approaches = ("parameter_estimation", "model_comparison")
+    rows = [[name, *(tc.decision[a].capitalize() for a in approaches),
+             " / ".join(tc.thesis_decision.get(a, "inconclusive") for a in approaches),
              ", ".join(tc.excluded_metrics) or "none"] for name, tc in result.test_cases.items()]
-    return Table("Final decision per test case",
-                 ["Test case", "Parameter estimation", "Model comparison", "Metrics excluded"], rows)
+    return Table("Final decision per test case", ["Test case", "Parameter estimation", "Model comparison",
+                                                   "Thesis θ_l (PE / MC)", "Metrics excluded"], rows,
+                 footer=[tc.verdict for tc in result.test_cases.values()])
 
 
 def run_tables(result: StudyResult) -> list[Table]:

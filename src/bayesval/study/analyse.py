@@ -35,6 +35,7 @@ from bayesval.study.records import (
     Note,
     StudyInfo,
     TestCaseRecord,
+    ThesisTest,
 )
 from bayesval.study.select import select_likelihood
 from bayesval.study.steps import Steps
@@ -54,10 +55,12 @@ STAGES = ("likelihood", "parameter_estimation", "model_comparison", "ppc", "ppc_
 class Analysis:
     """What the analysis of one metric's d found (the worker's answer)."""
 
+    functional: str = "coverage"
     likelihood: LikelihoodChoice | None = None
-    parameter_estimation: Any = None
-    model_comparison: Any = None
     ppc: Any = None
+    thesis: ThesisTest | None = None
+    decisive: Any = None
+    beside: list = field(default_factory=list)
     eps_scan: EpsScan | None = None
     figures: FigureData = field(default_factory=FigureData)
     seconds: dict[str, float] = field(default_factory=dict)
@@ -100,29 +103,51 @@ def covariates(ds: xr.Dataset, usable: np.ndarray, names: Iterable[str]) -> dict
 
 # ----- one metric ------------------------------------------------------------------------------
 def analyse_metric(y: np.ndarray, eps: float, options: AnalysisOptions | None = None, *,
-                   rng_seed: int | None = None) -> Analysis:
-    """Likelihood selection, parameter estimation, model comparison, PPC and ε scan of one array d.
+                   rng_seed: int | None = None, functional: str | None = None) -> Analysis:
+    """Everything the study asks of one array d:
 
-    A step that raises leaves its result None and its error in ``failures`` (the metric's decision is
-    then inconclusive); the other steps still run.
+    * the deciding functional (``functional``, else ``options.functional``) by ``options.family``
+      (family-free, family-averaged or one family), and beside it the same functional by the other
+      inference (``options.beside``);
+    * the thesis's test: likelihood selection (§4.3), parameter estimation (§4.4) and model
+      comparison (§4.5) on the chosen family's θ_l, its posterior predictive check and ε scan.
+
+    A step that raises leaves its result None and its error in ``failures`` (a decision that rests on it
+    is then inconclusive); the other steps still run.
     """
     from bayesval.hypothesis import model_comparison
     from bayesval.likelihood.ranking import rank_families
 
     options = options or AnalysisOptions()
+    f = options.functional_for(functional)
     steps = Steps()
-    out = Analysis(seconds=steps.seconds, failures=steps.failures)
+    out = Analysis(functional=str(f), seconds=steps.seconds, failures=steps.failures)
+    seeds = np.random.SeedSequence(rng_seed).generate_state(4) if rng_seed is not None else [None] * 4
     kw = {"families": list(options.families)} if options.families else {}
     ranking = steps.run("likelihood", lambda: rank_families(y, by=options.rank_by, **kw))
+    out.decisive = steps.run("functional", lambda: _functional(y, f, eps, options.family, options, ranking,
+                                                               seeds[1]))
+    if options.beside:
+        other = "auto" if options.family == "none" else "none"
+        res = steps.run("functional", lambda: _functional(y, f, eps, other, options, ranking, seeds[2]),
+                        failures=(beside_failures := []))
+        out.beside = [res] if res is not None else []
+        out.failures.update({f"beside ({other})": t for t in beside_failures})
+    if options.eps_scan and out.decisive is not None and options.family == "none":
+        out.eps_scan = steps.run("eps_scan", lambda: functional_scan(y, f, eps, options))
     if ranking is None:
         return out
     sel = select_likelihood(y, eps, ranking, options, rng_seed, steps)
     family, pe = sel.family, sel.pe
-    out.likelihood, out.parameter_estimation, out.ppc = sel.choice, pe, sel.ppc
-    mc_kw: dict[str, Any] = {"prior_h0": options.prior_h0}
+    out.likelihood, out.ppc = sel.choice, sel.ppc
+    mc_kw: dict[str, Any] = {"prior_h0": options.prior_h0, "threshold": options.threshold}
     if options.mc_method:
         mc_kw["method"] = options.mc_method
-    out.model_comparison = steps.run("model_comparison", lambda: model_comparison(y, family, eps, **mc_kw))
+    mc = steps.run("model_comparison", lambda: model_comparison(y, family, eps, **mc_kw))
+    deviations = tuple(family.prior_deviations()) if options.priors == "default" else ()
+    out.thesis = ThesisTest(family=family.name, priors=options.priors, parameter_estimation=pe,
+                            model_comparison=mc, location_doc=family.location_doc,
+                            prior_deviations=deviations)
     out.figures.density_x, out.figures.density = _fitted_density(y, family, sel.choice.params)
     if pe is not None:
         out.figures.predictive = steps.run(
@@ -134,10 +159,43 @@ def analyse_metric(y: np.ndarray, eps: float, options: AnalysisOptions | None = 
     else:
         steps.failures.setdefault("ppc", "ppc failed: no posterior to predict from (parameter estimation "
                                          "failed)")
-    if options.eps_scan and out.model_comparison is not None:
-        out.eps_scan = steps.run("eps_scan", lambda: eps_scan(y, family, eps, pe.hdi if pe else None, options,
-                                                              at_eps=out.model_comparison))
+    if options.eps_scan and mc is not None:
+        out.thesis.eps_scan = steps.run("eps_scan", lambda: eps_scan(y, family, eps, pe.hdi if pe else None,
+                                                                     options, at_eps=mc))
     return out
+
+
+def _functional(y: np.ndarray, f, eps: float, family: str, options: AnalysisOptions, ranking, seed):
+    """The functional ``f`` of d by one inference: ``"none"`` family-free, ``"auto"`` averaged over the
+    best-ranked families, ``"selected"`` the best non-degenerate family of the ranking, or a name."""
+    from bayesval.hypothesis.functionals import functional_hypothesis
+    from bayesval.likelihood.families import get_family
+
+    common = {"hdi_prob": options.hdi_prob, "prior_h0": options.prior_h0, "threshold": options.threshold,
+              "random_seed": None if seed is None else int(seed)}
+    if family == "auto":
+        return functional_hypothesis(y, f, eps, "auto", k=options.top_families, ranking=ranking,
+                                     priors=options.priors, **common)
+    if family == "none":
+        return functional_hypothesis(y, f, eps, "none", **common)
+    if family == "selected":
+        if ranking is None:
+            raise ValueError("no likelihood ranking to select a family from")
+        family = (ranking.candidates or ranking.ranked)[0].family
+    return functional_hypothesis(y, f, eps, get_family(family, priors=options.priors), **common)
+
+
+def functional_scan(y: np.ndarray, f, eps: float, options: AnalysisOptions) -> EpsScan:
+    """The family-free test of the functional at every ε of :func:`eps_grid` (cheap: the binomial
+    test and the Bayesian bootstrap need no quadrature)."""
+    from bayesval.hypothesis.functionals import functional_hypothesis
+
+    grid = eps_grid(eps)
+    res = [functional_hypothesis(y, f, e, "none", hdi_prob=options.hdi_prob, prior_h0=options.prior_h0,
+                                 threshold=options.threshold, random_seed=0) for e in grid]
+    return EpsScan(eps=tuple(grid), log10_bf01=tuple(r.log10_bf01 for r in res),
+                   mc_decision=tuple(r.decision_mc for r in res),
+                   pe_decision=tuple(r.decision_pe for r in res))
 
 
 def _fitted_density(y: np.ndarray, family, params: dict) -> tuple[np.ndarray, np.ndarray | None]:
@@ -192,10 +250,11 @@ def eps_scan(y: np.ndarray, family, eps: float, hdi: tuple[float, float] | None,
 
     grid = eps_grid(eps)
     if options.mc_method in (None, "default"):
-        results = model_comparison_scan(y, family, grid, prior_h0=options.prior_h0)
+        results = model_comparison_scan(y, family, grid, prior_h0=options.prior_h0,
+                                        threshold=options.threshold)
     else:
-        results = [model_comparison(y, family, e, prior_h0=options.prior_h0, method=options.mc_method)
-                   for e in grid]
+        results = [model_comparison(y, family, e, prior_h0=options.prior_h0, threshold=options.threshold,
+                                    method=options.mc_method) for e in grid]
     if at_eps is not None:
         results = [at_eps if e == round(eps, 6) else r for e, r in zip(grid, results, strict=True)]
     return EpsScan(eps=tuple(grid), log10_bf01=tuple(r.log10_bf01 for r in results),
@@ -212,18 +271,19 @@ def write_inference(idata, path: Path) -> None:
 
 
 def _analysis_task(y: np.ndarray, eps: float, options: AnalysisOptions, seed: int | None,
-                   nc_path: Path) -> Analysis:
+                   functional: str | None, nc_path: Path) -> Analysis:
     """One metric's :func:`analyse_metric`, its InferenceData written to ``nc_path`` (runs in a worker;
     the InferenceData stays behind: the parent reads the path)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
         warnings.simplefilter("ignore", RuntimeWarning)
-        res = analyse_metric(y, eps, options, rng_seed=seed)
+        res = analyse_metric(y, eps, options, rng_seed=seed, functional=functional)
     t = time.perf_counter()
     if res.idata is not None:
         write_inference(res.idata, nc_path)
     res.seconds["inference_io"] = time.perf_counter() - t
-    for result in (res.parameter_estimation, res.model_comparison):
+    thesis = res.thesis
+    for result in (thesis.parameter_estimation, thesis.model_comparison) if thesis else ():
         if result is not None:
             result.idata = None
     res.idata = None
@@ -269,7 +329,9 @@ def analyse_campaign(campaign: xr.Dataset, info: StudyInfo, out: Path, *,
                 d, usable, notes = campaign_d(campaign, tc, metric)
                 y = d[usable]
                 record = MetricRecord(tc, metric, info.label(metric), eps, DataSummary.of(d, usable),
-                                      notes=[Note(n, "data") for n in notes], d=y,
+                                      functional=str(options.functional_for(info.metric_functionals.get(metric),
+                                                                            info.source)),
+                                      rule=options.rule, notes=[Note(n, "data") for n in notes], d=y,
                                       covariates=covariates(campaign, usable, info.uncertain))
                 cases[tc].metrics[metric] = record
                 if y.size < options.min_samples:
@@ -279,14 +341,16 @@ def analyse_campaign(campaign: xr.Dataset, info: StudyInfo, out: Path, *,
                     continue
                 ma_seed = None if seed is None else seed + 1000 * i_tc + i_m
                 rel = Path("inference") / tc / f"{metric}.nc"
-                pending[pool.submit(_analysis_task, y, eps, options, ma_seed, out / rel)] = (record, rel)
+                own = info.metric_functionals.get(metric)
+                job = pool.submit(_analysis_task, y, eps, options, ma_seed, own, out / rel)
+                pending[job] = (record, rel)
         for future in as_completed(pending):
             record, rel = pending[future]
             res = future.result()
             fill_record(record, res, options)
             for k, v in res.seconds.items():
                 stage_t[k] = stage_t.get(k, 0.0) + v
-            if res.parameter_estimation is not None:
+            if res.thesis is not None and res.thesis.parameter_estimation is not None:
                 record.inference_data = rel.as_posix()
             progress.advance("analysis", 1, f"{record.test_case} {record.metric}")
     timings["analysis"] = time.perf_counter() - t0

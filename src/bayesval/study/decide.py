@@ -1,22 +1,26 @@
-"""Which metrics count, and the final decision of each test case (thesis §5.3.2.2, §5.4.2.3).
+"""Which metrics count, the guard beside each decision, and the final decision of each test case.
 
-A metric counts for the final decision unless its statistical model is *biased for the decision*:
-the Bayesian p-value of one of ``options.bias_statistics`` (default T = mean, as the thesis's Tables
-5.5/5.9/5.13) leaves the PPC band, and ``options.exclude_biased`` is set (§5.3.2.2 recommends it).
-p-values of the other statistics outside the band become notes. The decision rules themselves live
-in :mod:`bayesval.hypothesis.decisions`.
+* **Inclusion** (§5.3.2.2): a decision that rests on a likelihood family (the thesis's test on θ_l, or
+  a functional under the selected family) leaves out a metric whose statistical model the posterior
+  predictive check flags as biased — the Bayesian p-value of one of ``options.bias_statistics``
+  (default T = mean, as the thesis's Tables 5.5/5.9/5.13) outside the PPC band. A family-free or
+  family-averaged decision does not rest on that family, so its metrics stay in.
+* **Guard**: the share of samples with d ≤ ε and their mean, set against the decision; where they
+  disagree the first note of the metric says so (:func:`guard`).
+* **Final decision** (§5.4.2.3) per approach over the included metrics, by the study's rule, and
+  the thesis's own final decision beside it. The rules are :mod:`bayesval.hypothesis.decisions`.
 """
 
 from __future__ import annotations
 
 from bayesval.hypothesis.decisions import final_decision
 from bayesval.study.options import AnalysisOptions
-from bayesval.study.records import APPROACHES, MetricRecord, Note, TestCaseRecord
+from bayesval.study.records import APPROACHES, Guard, MetricRecord, Note, TestCaseRecord
 from bayesval.study.select import bias_outside
 
 
-def inclusion(ppc, options: AnalysisOptions) -> tuple[bool, str | None, list[Note]]:
-    """Whether a metric with this PPC counts for the final decision, the reason if not, and notes."""
+def ppc_inclusion(ppc, options: AnalysisOptions) -> tuple[bool, str | None, list[Note]]:
+    """Whether a family-based decision with this PPC counts, the reason if not, and notes."""
     if ppc is None:
         return True, None, []
     lo, hi = ppc.band
@@ -25,47 +29,91 @@ def inclusion(ppc, options: AnalysisOptions) -> tuple[bool, str | None, list[Not
     notes = []
     if other:
         text = (", ".join(f"p({k}) = {v:.2f}" for k, v in other.items())
-                + f" outside [{lo:g}, {hi:g}]: the likelihood misses this aspect of d (the decision uses "
-                f"T = {', '.join(options.bias_statistics)}, §5.3.2.2)")
+                + f" outside [{lo:g}, {hi:g}]: the likelihood misses this aspect of d (the thesis's "
+                f"inclusion uses T = {', '.join(options.bias_statistics)}, §5.3.2.2)")
         notes.append(Note(text, "posterior predictive check"))
     if options.exclude_biased and deciding:
         which = ", ".join(f"p({k}) = {v:.2f}" for k, v in deciding.items())
-        return False, (f"excluded from the decision: biased statistical model ({which} outside "
-                       f"[{lo:g}, {hi:g}], §5.3.2.2)"), notes
+        return False, (f"excluded: biased statistical model ({which} outside [{lo:g}, {hi:g}], "
+                       "§5.3.2.2)"), notes
     return True, None, notes
 
 
-def diagnostic_notes(result, step: str) -> list[Note]:
+def diagnostic_notes(result, step: str, affects: bool) -> list[Note]:
     """The warnings of a hypothesis result and of its sampler diagnostics."""
     if result is None:
         return []
-    notes = [Note(w, step) for w in result.warnings]
+    notes = [Note(w, step, affects) for w in result.warnings]
     d = result.diagnostics
     if not d.passed and not notes:
         messages = "; ".join(map(str, d.messages)) or "see diagnostics"
-        notes.append(Note(f"sampler diagnostics failed ({messages})", step))
+        notes.append(Note(f"sampler diagnostics failed ({messages})", step, affects))
     if d.retried:
         notes.append(Note("diagnostics failed at first and the sampler was re-run with more tuning", step))
     return list(dict.fromkeys(notes))
 
 
+def guard(record: MetricRecord, coverage: float) -> Guard | None:
+    """The samples' own word on the metric's decision (by either approach): the share of usable
+    samples with d ≤ ε and their mean. A "valid" disagrees where the share is below c or the mean above
+    ε; an "invalid" where the share is at least c and the mean within ε."""
+    y = record.d
+    if y.size == 0:
+        return None
+    share, mean = float((y <= record.eps).mean()), float(y.mean())
+    looks_invalid = share < coverage or mean > record.eps
+    looks_valid = not looks_invalid
+    reasons = []
+    for a in APPROACHES:
+        decision = record.decision(a)
+        if decision == "valid" and looks_invalid:
+            reasons.append(f"{a.replace('_', ' ')} says valid")
+        elif decision == "invalid" and looks_valid:
+            reasons.append(f"{a.replace('_', ' ')} says invalid")
+    reason = None
+    if reasons:
+        reason = (f"{' and '.join(reasons)}, but {100 * share:.1f} % of the samples have d ≤ ε = "
+                  f"{record.eps:g} (c = {100 * coverage:g} %) and their mean is {mean:.4g}")
+    return Guard(share, mean, coverage, not reasons, reason)
+
+
 def fill_record(record: MetricRecord, analysis, options: AnalysisOptions) -> None:
-    """Put one metric's analysis, its inclusion and its notes into ``record``."""
-    included, reason, ppc_notes = inclusion(analysis.ppc, options)
-    record.likelihood = analysis.likelihood
-    record.parameter_estimation = analysis.parameter_estimation
-    record.model_comparison = analysis.model_comparison
-    record.ppc = analysis.ppc
+    """Put one metric's analysis, its inclusion, its guard and its notes into ``record``."""
+    record.functional = analysis.functional
+    record.likelihood, record.ppc, record.thesis = analysis.likelihood, analysis.ppc, analysis.thesis
+    record.decisive, record.beside = analysis.decisive, list(analysis.beside)
     record.eps_scan, record.seconds, record.figures = analysis.eps_scan, analysis.seconds, analysis.figures
     record.failures = dict(analysis.failures)
-    record.included, record.exclusion_reason = included, reason
-    lik = [Note(n, "likelihood") for n in (analysis.likelihood.notes if analysis.likelihood else ())]
-    record.notes = [*record.notes, *ppc_notes, *lik,
-                    *diagnostic_notes(analysis.parameter_estimation, "parameter estimation"),
-                    *diagnostic_notes(analysis.model_comparison, "model comparison")]
+    thesis_decides = options.rule == "thesis"
+    on_family = thesis_decides or options.family not in ("none", "auto")
+    included, reason, ppc_notes = ppc_inclusion(analysis.ppc, options)
+    if record.thesis is not None:
+        record.thesis.included, record.thesis.exclusion_reason = included, reason
+    record.included = included if on_family else True
+    record.exclusion_reason = None if record.included else f"excluded from the decision: {reason}"
+    lik = [Note(n, "likelihood", thesis_decides) for n in (analysis.likelihood.notes if analysis.likelihood
+                                                          else ())]
+    functional_notes = [Note(n, "decision") for n in (record.decisive.notes if record.decisive else ())]
+    thesis_notes = [note for result, step in ((record.parameter_estimation, "parameter estimation"),
+                                              (record.model_comparison, "model comparison"))
+                    for note in diagnostic_notes(result, f"thesis (θ_l) {step}", thesis_decides)]
+    notes = [*record.notes, *ppc_notes, *lik, *functional_notes, *thesis_notes]
+    record.guard = guard(record, coverage=_coverage_level(record, options))
+    if record.guard is not None and not record.guard.agrees:
+        notes.insert(0, Note(f"the guard disagrees: {record.guard.reason}", "guard", True))
+    record.notes = list(dict.fromkeys(notes))
+
+
+def _coverage_level(record: MetricRecord, options: AnalysisOptions) -> float:
+    """The c the guard's share is held against: the deciding functional's, else the study's."""
+    f = options.functional_for(record.functional) if record.functional else None
+    return float(f.c) if f is not None and f.kind == "coverage" else float(options.coverage)
 
 
 def decide_test_case(case: TestCaseRecord) -> None:
-    """Final decision per approach over the metrics included in the decision (§5.4.2.3)."""
+    """Final decision per approach over the included metrics (§5.4.2.3), by the study's rule, and the
+    thesis's final decision over the metrics its own inclusion keeps."""
     included = [m for m in case.metrics.values() if m.included]
     case.decision = {a: final_decision(m.decision(a) for m in included) for a in APPROACHES}
+    thesis = [m.thesis for m in case.metrics.values() if m.thesis is not None and m.thesis.included]
+    case.thesis_decision = {a: final_decision(t.decision(a) for t in thesis) for a in APPROACHES}

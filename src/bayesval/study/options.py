@@ -15,6 +15,8 @@ from bayesval.errors import ParameterError
 
 RANK_METRICS = ("sse", "aic", "bic", "ks")          # §4.3, Eq. 4.2 and beside it
 SELECT_RULES = ("ppc", "rank")
+RULES = ("functional", "thesis")
+PRIOR_SCHEMES = ("default", "thesis")
 MC_METHODS = (None, "default", "model-index")
 PPC_STATISTICS = ("mean", "sd", "median", "q95")     # bayesval.hypothesis.ppc.STATISTICS
 
@@ -35,6 +37,19 @@ class AnalysisOptions:
     min_samples: fewer usable samples than this and the metric is not tested.
     n_predictive: posterior predictive datasets kept for the PPC figure.
     draws, tune, chains: NUTS settings where a sampler runs (None: the hypothesis module's defaults).
+    functional: the functional of d a metric's decision is made on unless its study-file entry names
+        another (``coverage``: H0 P(d ≤ ε) ≥ ``coverage``; ``mean``, ``median``, ``quantile:q``,
+        ``location``; :func:`bayesval.hypothesis.functionals.parse_functional`).
+    coverage: c of ``coverage`` when the functional does not spell it (0.95).
+    family: the inference the functional's decision rests on — ``"none"`` family-free (Bayesian
+        bootstrap, binomial coverage test), ``"auto"`` averaged over the ``top_families`` best-ranked
+        families by their exact evidence, or ``"selected"``: the family chosen by ``select``.
+    beside: also compute the other of ``"none"``/``"auto"`` for the same functional, shown beside.
+    top_families: K of the family average.
+    rule: ``"functional"`` decides on the functional; ``"thesis"`` on the chosen family's location
+        parameter θ_l as the thesis did (its results are in every table either way).
+    priors: nuisance priors of the family-based tests: ``"default"`` or ``"thesis"`` (Eq. 5.2, 5.3).
+    threshold: κ needed for "valid" by model comparison (§4.5; 0.9).
     source: where the values came from, named in errors.
     """
 
@@ -53,6 +68,14 @@ class AnalysisOptions:
     draws: int | None = None
     tune: int | None = None
     chains: int | None = None
+    functional: str = "coverage"
+    coverage: float = 0.95
+    family: str = "none"
+    beside: bool = True
+    top_families: int = 5
+    rule: str = "functional"
+    priors: str = "default"
+    threshold: float = 0.9
     source: str = "argument"
 
     def __post_init__(self) -> None:
@@ -73,7 +96,8 @@ class AnalysisOptions:
             object.__setattr__(self, "families", names)
         if self.select not in SELECT_RULES:
             fail("select", "must be 'ppc' or 'rank'")
-        for name, low in (("max_candidates", 1), ("min_samples", 2), ("n_predictive", 0)):
+        lows = (("max_candidates", 1), ("min_samples", 2), ("n_predictive", 0), ("top_families", 1))
+        for name, low in lows:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 fail(name, f"must be an integer >= {low}")
@@ -81,14 +105,14 @@ class AnalysisOptions:
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
                 fail(name, "must be None or an integer >= 1")
-        for name in ("hdi_prob", "prior_h0"):
+        for name in ("hdi_prob", "prior_h0", "coverage", "threshold"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (0.0 < v < 1.0) \
                     or not math.isfinite(v):
                 fail(name, "must be a number in the open interval (0, 1)")
         if self.mc_method not in MC_METHODS:
             fail("mc_method", "must be None, 'default' or 'model-index'")
-        for name in ("exclude_biased", "eps_scan"):
+        for name in ("exclude_biased", "eps_scan", "beside"):
             if not isinstance(getattr(self, name), bool):
                 fail(name, "must be true or false")
         stats = tuple(self.bias_statistics) if not isinstance(self.bias_statistics, str) \
@@ -96,6 +120,55 @@ class AnalysisOptions:
         if not stats or any(s not in PPC_STATISTICS for s in stats):
             fail("bias_statistics", f"must be a non-empty subset of {', '.join(PPC_STATISTICS)}")
         object.__setattr__(self, "bias_statistics", stats)
+        if self.rule not in RULES:
+            fail("rule", "must be 'functional' (decide on the functional) or 'thesis' (on θ_l, as the "
+                 "thesis did)")
+        if self.priors not in PRIOR_SCHEMES:
+            fail("priors", "must be 'default' or 'thesis' (Eq. 5.2, 5.3)")
+        from bayesval.likelihood.families import FAMILIES
+
+        if self.family not in ("none", "auto", "selected") and self.family not in FAMILIES:
+            fail("family", "must be 'none' (family-free), 'auto' (family-averaged), 'selected' or a family "
+                 f"name ({', '.join(sorted(FAMILIES))})")
+        self.functional_for(None)
+
+    @classmethod
+    def thesis(cls, **changes) -> AnalysisOptions:
+        """The thesis's method exactly: the best family by SSE, the thesis's priors (Eq. 5.2, 5.3), and the
+        test on its location parameter θ_l deciding (§4.4, §4.5)."""
+        return cls(**{"rule": "thesis", "priors": "thesis", "select": "rank", **changes})
+
+    @classmethod
+    def from_study(cls, study, **changes) -> AnalysisOptions:
+        """The options of a study file's ``[analysis]`` section with ``changes`` (e.g. command-line
+        options) on top; a bad value in the file is an error naming its key and line."""
+        spec = study.spec.analysis
+        file_values = {k: getattr(spec, k) for k in type(spec).model_fields}
+        try:
+            from_file = cls(**file_values, source=study.source)
+        except ParameterError as exc:
+            raise study.error(("analysis", exc.field), exc.value, exc.reason) from None
+        for key, metric in study.spec.metrics.items():
+            if metric.functional is not None:
+                try:
+                    from_file.functional_for(metric.functional)
+                except ParameterError as exc:
+                    raise study.error(("metrics", key, "functional"), exc.value, exc.reason) from None
+        return cls(**{**file_values, **changes})
+
+    def functional_for(self, spec: str | None, source: str | None = None):
+        """The parsed functional of a metric: its own ``spec`` (a study-file entry) or the study's,
+        with ``coverage`` as c where the spelling gives none."""
+        from bayesval.hypothesis.functionals import Functional, parse_functional
+
+        f = parse_functional(self.functional if spec is None else spec, source or self.source)
+        if f.kind == "coverage" and ":" not in (self.functional if spec is None else spec):
+            f = Functional("coverage", c=float(self.coverage))
+        if f.kind == "location" and self.family in ("none", "auto"):
+            raise ParameterError("functional", str(f), f"θ_l is a parameter of a family; with family = "
+                                 f"{self.family!r} decide on mean, median, quantile:q or coverage "
+                                 "(or set rule = 'thesis')", source or self.source)
+        return f
 
     def sampler_kwargs(self) -> dict[str, int]:
         """The NUTS settings that were set, as keyword arguments of the hypothesis functions."""

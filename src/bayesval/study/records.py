@@ -21,6 +21,7 @@ import numpy as np
 import xarray as xr
 
 from bayesval.hypothesis.decisions import Decision, FinalDecision
+from bayesval.hypothesis.functionals import FunctionalResult
 from bayesval.hypothesis.results import ModelComparisonResult, ParameterEstimationResult, PPCResult
 from bayesval.serialize import jsonable
 
@@ -39,6 +40,7 @@ class StudyInfo:
     test_case_descriptions: dict[str, str]
     metrics: dict[str, float]                        # stable metric key -> ε (fraction)
     metric_labels: dict[str, str]
+    metric_functionals: dict[str, str | None]        # a metric's own functional (None: the study's)
     uncertain: dict[str, dict]                       # parameter -> {"distribution": ..., "args": ...}
     abstract_params: dict[str, float]
     abstract_param_units: dict[str, str]
@@ -62,6 +64,7 @@ class StudyInfo:
             test_case_descriptions={tc.name: tc.description for tc in spec.test_cases},
             metrics=dict(study.epsilon),
             metric_labels={k: LABELS.get(k, k) for k in spec.metrics},
+            metric_functionals={k: m.functional for k, m in spec.metrics.items()},
             uncertain={k: v.model_dump(mode="json") for k, v in spec.uncertain.items()},
             abstract_params=params,
             abstract_param_units={k: UNITS.get(k, "") for k in params},
@@ -117,13 +120,19 @@ class DataSummary:
 
 @dataclass(frozen=True)
 class Note:
-    """A warning attached to one metric: what it says and which step it comes from."""
+    """A warning attached to one metric: what it says, which step it comes from, and whether it can
+    change the metric's decision (a failed step, a guard that disagrees, a numerical failure) or is a
+    note on the side (a near tie, a PPC statistic the decision does not use)."""
 
     text: str
-    step: str                       # "data", "likelihood", "parameter estimation", "model comparison", "ppc"
+    step: str                       # "data", "guard", "likelihood", "thesis", "decision", ...
+    affects_decision: bool = False
 
     def __str__(self) -> str:
         return self.text if self.step in ("data", "") else f"{self.step}: {self.text}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"text": self.text, "step": self.step, "affects_decision": self.affects_decision}
 
 
 @dataclass(frozen=True)
@@ -174,10 +183,48 @@ class EpsScan:
 
 
 @dataclass
+class ThesisTest:
+    """The thesis's test on the chosen family's location parameter θ_l, H0: θ_l ≤ ε: parameter
+    estimation (§4.4) and model comparison (§4.5), with the inclusion rule of §5.3.2.2 (a metric whose
+    statistical model the PPC flags as biased leaves the thesis's decision)."""
+
+    family: str
+    priors: str                                 # "default" or "thesis" (Eq. 5.2, 5.3)
+    parameter_estimation: ParameterEstimationResult | None = None
+    model_comparison: ModelComparisonResult | None = None
+    included: bool = True
+    exclusion_reason: str | None = None
+    eps_scan: EpsScan | None = None
+    location_doc: str | None = None             # what θ_l is in this family
+    prior_deviations: tuple[dict[str, str], ...] = ()   # where the priors differ from the thesis's, and why
+
+    def decision(self, approach: str) -> Decision:
+        result = getattr(self, approach)
+        return result.decision if result is not None else "inconclusive"
+
+
+@dataclass(frozen=True)
+class Guard:
+    """What the samples themselves say, set beside a decision: the share of usable samples with
+    d ≤ ε and their mean. ``agrees`` is False where a decision says "valid" while the share is below
+    c (or the mean above ε), or "invalid" while the share is at least c and the mean within ε."""
+
+    share_within_eps: float
+    sample_mean: float
+    coverage: float                 # the c the share is held against
+    agrees: bool
+    reason: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable({"share_within_eps": self.share_within_eps, "sample_mean": self.sample_mean,
+                         "coverage": self.coverage, "agrees": self.agrees, "reason": self.reason})
+
+
+@dataclass
 class FigureData:
     """Arrays the report draws for one metric (kept in memory, not written to results.json)."""
 
-    theta: np.ndarray | None = None            # posterior draws of θ_l
+    theta: np.ndarray | None = None            # posterior draws of θ_l (the thesis's test)
     predictive: np.ndarray | None = None       # (datasets, n) posterior predictive draws of d
     density_x: np.ndarray | None = None        # grid over the data and the fitted likelihood's pdf
     density: np.ndarray | None = None
@@ -192,10 +239,14 @@ class MetricRecord:
     label: str
     eps: float
     data: DataSummary
+    functional: str = "coverage"               # the deciding functional, as the study file spells it
+    rule: str = "functional"                   # "functional" or "thesis": which result decides
     likelihood: LikelihoodChoice | None = None
-    parameter_estimation: ParameterEstimationResult | None = None
-    model_comparison: ModelComparisonResult | None = None
     ppc: PPCResult | None = None
+    thesis: ThesisTest | None = None
+    decisive: FunctionalResult | None = None   # the deciding functional's result
+    beside: list[FunctionalResult] = field(default_factory=list)   # the same functional, other inference
+    guard: Guard | None = None
     included: bool = False
     exclusion_reason: str | None = None
     notes: list[Note] = field(default_factory=list)
@@ -208,14 +259,31 @@ class MetricRecord:
     figures: FigureData = field(default_factory=FigureData, repr=False)
 
     def decision(self, approach: str) -> Decision:
-        """This metric's decision by ``approach`` ("inconclusive" where the step failed)."""
-        result = getattr(self, approach)
-        return result.decision if result is not None else "inconclusive"
+        """This metric's decision by ``approach`` under its rule ("inconclusive" where the step failed)."""
+        if self.rule == "thesis":
+            return self.thesis.decision(approach) if self.thesis is not None else "inconclusive"
+        if self.decisive is None:
+            return "inconclusive"
+        return self.decisive.decision_pe if approach == "parameter_estimation" else self.decisive.decision_mc
 
     @property
-    def warnings(self) -> list[str]:
-        """Failed steps first, then the notes, as sentences (deduplicated, in order)."""
-        return list(dict.fromkeys([*self.failures.values(), *map(str, self.notes)]))
+    def parameter_estimation(self) -> ParameterEstimationResult | None:
+        """The thesis's parameter estimation on θ_l (shorthand)."""
+        return self.thesis.parameter_estimation if self.thesis is not None else None
+
+    @property
+    def model_comparison(self) -> ModelComparisonResult | None:
+        """The thesis's model comparison on θ_l (shorthand)."""
+        return self.thesis.model_comparison if self.thesis is not None else None
+
+    @property
+    def warnings(self) -> list[Note]:
+        """Failed steps first, then the notes that can change the decision, then the others
+        (deduplicated, in order)."""
+        failed = [Note(text, "", True) for text in self.failures.values()]
+        ordered = failed + [n for n in self.notes if n.affects_decision] + [n for n in self.notes
+                                                                             if not n.affects_decision]
+        return list(dict.fromkeys(ordered))
 
 
 # ----- test cases and the study --------------------------------------------------------------------
@@ -229,7 +297,8 @@ class TestCaseRecord:
     description: str
     overrides: dict[str, float]
     metrics: dict[str, MetricRecord]
-    decision: dict[str, FinalDecision] = field(default_factory=dict)
+    decision: dict[str, FinalDecision] = field(default_factory=dict)          # by the study's rule
+    thesis_decision: dict[str, FinalDecision] = field(default_factory=dict)   # by the thesis's test
 
     @property
     def included_metrics(self) -> list[str]:
@@ -238,6 +307,30 @@ class TestCaseRecord:
     @property
     def excluded_metrics(self) -> dict[str, str | None]:
         return {k: m.exclusion_reason for k, m in self.metrics.items() if not m.included}
+
+    def deciding(self, decision: str) -> dict[str, list[str]]:
+        """The included metrics whose decision is ``decision``, by approach."""
+        return {a: [k for k, m in self.metrics.items() if m.included and m.decision(a) == decision]
+                for a in APPROACHES}
+
+    @property
+    def verdict(self) -> str:
+        """One line: the final decision and the metrics that caused a rejection (or, where nothing was
+        rejected, the ones that left it open), per approach, merged where both approaches agree."""
+        said = {}
+        for a in APPROACHES:
+            final = self.decision.get(a, "inconclusive")
+            if final == "rejected":
+                said[a] = f"rejected by {', '.join(self.deciding('invalid')[a])}"
+            elif final == "inconclusive":
+                open_ = self.deciding("inconclusive")[a]
+                said[a] = ("inconclusive: " + ", ".join(open_) + " undecided" if open_ else
+                           "inconclusive: no metric left to decide on")
+            else:
+                said[a] = "accepted"
+        pe, mc = (said[a] for a in APPROACHES)
+        text = f"{pe} (both approaches)" if pe == mc else f"parameter estimation {pe}; model comparison {mc}"
+        return f"{self.name} {text}"
 
 
 @dataclass
@@ -266,37 +359,56 @@ class StudyResult:
     def summary(self) -> xr.Dataset:
         """The study's numbers as an :class:`xarray.Dataset` indexed by (test_case, metric).
 
-        Variables: ``eps``, ``n``, ``mean`` (of d), ``family``, ``hdi_lower``, ``hdi_upper``, ``p_h0``,
-        ``pe_decision``, ``log10_bf01``, ``log10_bf01_error``, ``confidence``, ``mc_decision``,
-        ``included``. Missing entries are NaN (numbers) or "" (strings).
+        Variables: ``eps``, ``n``, ``mean`` and ``share_within_eps`` (of d), ``functional``, the deciding
+        functional's ``hdi_lower``/``hdi_upper``, ``p_h0``, ``log10_bf01``, ``kappa``, ``pe_decision``,
+        ``mc_decision``; the thesis's ``family``, ``thesis_hdi_lower``/``thesis_hdi_upper``,
+        ``thesis_log10_bf01``, ``thesis_pe_decision``, ``thesis_mc_decision``; ``included``. Missing
+        entries are NaN (numbers) or "" (strings).
         """
         tcs = list(self.test_cases)
         metrics = list(dict.fromkeys(k for tc in self.test_cases.values() for k in tc.metrics))
         shape = (len(tcs), len(metrics))
-        num = {k: np.full(shape, np.nan) for k in ("eps", "n", "mean", "hdi_lower", "hdi_upper", "p_h0",
-                                                    "log10_bf01", "log10_bf01_error", "confidence")}
-        txt = {k: np.full(shape, "", dtype=object) for k in ("family", "pe_decision", "mc_decision")}
+        numbers = ("eps", "n", "mean", "share_within_eps", "hdi_lower", "hdi_upper", "p_h0", "log10_bf01",
+                   "kappa", "thesis_hdi_lower", "thesis_hdi_upper", "thesis_log10_bf01")
+        words = ("functional", "family", "pe_decision", "mc_decision", "thesis_pe_decision",
+                 "thesis_mc_decision")
+        num = {k: np.full(shape, np.nan) for k in numbers}
+        txt = {k: np.full(shape, "", dtype=object) for k in words}
         included = np.zeros(shape, dtype=bool)
+
+        def put(table, key, i, j, value):
+            if value is not None:
+                table[key][i, j] = value
+
         for i, tc in enumerate(tcs):
             for j, key in enumerate(metrics):
                 m = self.test_cases[tc].metrics.get(key)
                 if m is None:
                     continue
-                num["eps"][i, j], num["n"][i, j] = m.eps, m.data.n
-                num["mean"][i, j] = np.nan if m.data.mean is None else m.data.mean
                 included[i, j] = m.included
+                put(num, "eps", i, j, m.eps)
+                put(num, "n", i, j, m.data.n)
+                put(num, "mean", i, j, m.data.mean)
+                put(txt, "functional", i, j, m.functional)
+                txt["pe_decision"][i, j] = m.decision("parameter_estimation")
+                txt["mc_decision"][i, j] = m.decision("model_comparison")
+                if m.guard is not None:
+                    put(num, "share_within_eps", i, j, m.guard.share_within_eps)
                 if m.likelihood is not None:
-                    txt["family"][i, j] = m.likelihood.family
+                    put(txt, "family", i, j, m.likelihood.family)
+                f = m.decisive
+                if f is not None:
+                    num["hdi_lower"][i, j], num["hdi_upper"][i, j] = f.hdi
+                    put(num, "p_h0", i, j, f.p_h0)
+                    put(num, "log10_bf01", i, j, f.log10_bf01)
+                    put(num, "kappa", i, j, f.kappa)
                 pe, mc = m.parameter_estimation, m.model_comparison
                 if pe is not None:
-                    num["hdi_lower"][i, j], num["hdi_upper"][i, j] = pe.hdi
-                    num["p_h0"][i, j] = pe.p_h0
-                    txt["pe_decision"][i, j] = pe.decision
+                    num["thesis_hdi_lower"][i, j], num["thesis_hdi_upper"][i, j] = pe.hdi
+                    txt["thesis_pe_decision"][i, j] = pe.decision
                 if mc is not None:
-                    num["log10_bf01"][i, j] = mc.log10_bf01
-                    num["log10_bf01_error"][i, j] = mc.log10_bf01_error
-                    num["confidence"][i, j] = mc.confidence
-                    txt["mc_decision"][i, j] = mc.decision
+                    num["thesis_log10_bf01"][i, j] = mc.log10_bf01
+                    txt["thesis_mc_decision"][i, j] = mc.decision
         dims = ("test_case", "metric")
         data = {k: (dims, v) for k, v in {**num, **{k: v.astype(str) for k, v in txt.items()}}.items()}
         data["included"] = (dims, included)

@@ -16,25 +16,84 @@ from bayesval.errors import ParameterError
 from bayesval.serialize import jsonable
 from bayesval.study.records import MetricRecord, StudyResult
 
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "2.0"
 
 
 def _section(result) -> dict[str, Any]:
     return result.to_dict() if result is not None else {}
 
 
+def _category(log10_bf01: float | None) -> str | None:
+    from bayesval.hypothesis.evidence import category
+
+    return None if log10_bf01 is None else category(log10_bf01)
+
+
+def functional_pe(f) -> dict[str, Any]:
+    """The parameter estimation of a functional's result: its posterior, HDI against the region of H0."""
+    return {"functional": f.name, "family": f.family, "method": f.method, "h0": f.h0, "hdi": list(f.hdi),
+            "hdi_prob": f.hdi_prob, "posterior_mean": f.posterior_mean, "p_h0": f.p_h0,
+            "p_h0_bound": f.p_h0_bound, "decision": f.decision_pe}
+
+
+def functional_mc(f) -> dict[str, Any]:
+    """The model comparison of a functional's result: P(H0 | d), B01 where a proper prior defines it, κ."""
+    from bayesval.hypothesis.evidence import bf01_float
+
+    return {"functional": f.name, "family": f.family, "method": f.method, "h0": f.h0, "p_h0": f.p_h0,
+            "log10_bf01": f.log10_bf01, "log10_bf01_reason": f.log10_bf01_reason,
+            "log10_bf01_error": f.log10_bf01_error,
+            "bf01": None if f.log10_bf01 is None else bf01_float(f.log10_bf01),
+            "confidence": f.kappa, "category": _category(f.log10_bf01), "decision": f.decision_mc,
+            "prior_h0": f.prior_h0, "threshold": f.threshold}
+
+
+def _with_functional(section: dict[str, Any]) -> dict[str, Any]:
+    return {"functional": "location", **section} if section else {}
+
+
+def thesis_document(m: MetricRecord) -> dict[str, Any]:
+    """The thesis's test on θ_l of one metric, whether or not it decides."""
+    t = m.thesis
+    if t is None:
+        return {}
+    return {"family": t.family, "priors": t.priors, "decides": m.rule == "thesis",
+            "included_in_decision": t.included, "exclusion_reason": t.exclusion_reason,
+            "parameter_estimation": _with_functional(_section(t.parameter_estimation)),
+            "model_comparison": _with_functional(_section(t.model_comparison)),
+            "eps_scan": _section(t.eps_scan) or None, "location_doc": t.location_doc,
+            "prior_deviations": list(t.prior_deviations)}
+
+
 def metric_document(m: MetricRecord) -> dict[str, Any]:
-    """One metric's entry of ``results.json``."""
+    """One metric's entry of ``results.json``: ``parameter_estimation`` and ``model_comparison`` are
+    the deciding result's (the functional's, or the thesis's where ``rule`` is "thesis"), ``thesis``
+    the test on θ_l either way, ``functionals`` every functional result computed, ``guard`` the
+    samples' own word."""
+    thesis = thesis_document(m)
+    if m.rule == "thesis":
+        pe, mc = thesis.get("parameter_estimation", {}), thesis.get("model_comparison", {})
+    elif m.decisive is not None:
+        pe, mc = functional_pe(m.decisive), functional_mc(m.decisive)
+    else:
+        pe, mc = {}, {}
     return {
         "eps": m.eps,
+        "functional": m.functional,
+        "rule": m.rule,
+        "decision": {"parameter_estimation": m.decision("parameter_estimation"),
+                     "model_comparison": m.decision("model_comparison")},
         "data": m.data.to_dict(),
+        "guard": _section(m.guard) or None,
+        "parameter_estimation": pe,
+        "model_comparison": mc,
+        "functionals": [f.to_dict() for f in ([m.decisive] if m.decisive else []) + m.beside],
+        "thesis": thesis,
         "likelihood": _section(m.likelihood),
-        "parameter_estimation": _section(m.parameter_estimation),
-        "model_comparison": _section(m.model_comparison),
         "ppc": _section(m.ppc),
         "included_in_decision": m.included,
         "exclusion_reason": m.exclusion_reason,
-        "warnings": m.warnings,
+        "warnings": [n.to_dict() for n in m.warnings],
         "eps_scan": _section(m.eps_scan) or None,
         "seconds": m.seconds,
         "inference_data": m.inference_data,
@@ -56,7 +115,8 @@ def document(result: StudyResult) -> dict[str, Any]:
             "uncertain": v.uncertain,
             "abstract_params": v.abstract_params,
             "abstract_param_units": v.abstract_param_units,
-            "metrics": {k: {"eps": eps, "label": v.label(k)} for k, eps in v.metrics.items()},
+            "metrics": {k: {"eps": eps, "label": v.label(k), "functional": v.metric_functionals.get(k)}
+                        for k, eps in v.metrics.items()},
             "config": v.config,
         },
         "run": {**result.metadata, "options": result.options, "wall_seconds": dict(result.timings)},
@@ -66,6 +126,8 @@ def document(result: StudyResult) -> dict[str, Any]:
                 "description": tc.description,
                 "overrides": tc.overrides,
                 "decision": dict(tc.decision),
+                "thesis_decision": dict(tc.thesis_decision),
+                "verdict": tc.verdict,
                 "included_metrics": tc.included_metrics,
                 "excluded_metrics": tc.excluded_metrics,
                 "metrics": {k: metric_document(m) for k, m in tc.metrics.items()},

@@ -101,14 +101,15 @@ def run_study(
         Passed to the campaign (§5.2.1; Dask execution and resumable storage).
     progress:
         Told of the stages ``campaign``, ``analysis`` and ``report`` (:mod:`bayesval.progress`).
+    options:
+        The statistics (None: the study file's ``[analysis]`` section, else the defaults).
     analysis_workers:
         Processes for the per-metric analyses and the report's figures (:mod:`bayesval.parallel`;
         ``None``: one per core, ``0``/``1``: in this process). The numbers do not depend on it.
     """
     from bayesval.campaign import load_study, run_campaign
 
-    options = AnalysisOptions() if options is None else options
-    if not isinstance(options, AnalysisOptions):
+    if not (options is None or isinstance(options, AnalysisOptions)):
         raise ParameterError("options", type(options).__name__, "must be a bayesval.study.AnalysisOptions")
     progress = progress or NullProgress()
     out = Path(out_dir)
@@ -120,6 +121,7 @@ def run_study(
     t = time.perf_counter()
     if study is None or isinstance(study, str | Path):
         study = load_study(study)
+    options = AnalysisOptions.from_study(study) if options is None else options
     info = StudyInfo.from_study(study)
     timings["config"] = time.perf_counter() - t
 

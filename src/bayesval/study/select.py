@@ -2,7 +2,11 @@
 
 The families are ranked by ``options.rank_by`` (SSE, Eq. 4.2, as the thesis). ``options.select``:
 
-* ``"rank"`` — the best family by the ranking (the thesis);
+Only non-degenerate fits are candidates (a shape parameter at 10⁶ or a scale at its floor, or θ_l at
+a sample extreme: :attr:`~bayesval.likelihood.ranking.Ranking.candidates`): their location parameter
+is then a sample extreme, not a property of the distribution of d.
+
+* ``"rank"`` — the best candidate by the ranking (the thesis);
 * ``"ppc"`` — the best-ranked of the first ``options.max_candidates`` families whose posterior
   predictive check keeps the p-values of ``options.bias_statistics`` inside the band, computed from
   at least :data:`MIN_PPC_EFFECTIVE_DRAWS` effective posterior draws. A family that fits the
@@ -79,12 +83,12 @@ def select_likelihood(y: np.ndarray, eps: float, ranking, options: AnalysisOptio
     from bayesval.hypothesis import parameter_estimation, posterior_predictive_check
     from bayesval.likelihood.families import get_family
 
-    ranked = [r.family for r in ranking.ranked]
-    names = ranked[: options.max_candidates] if options.select == "ppc" else ranked[:1]
     rejected: list[RejectedFamily] = []
+    candidates = [r.family for r in ranking.candidates] or [r.family for r in ranking.ranked]
+    names = candidates[: options.max_candidates] if options.select == "ppc" else candidates[:1]
     tried = []
     for i, name in enumerate(names):
-        family = get_family(name)
+        family = get_family(name, priors=options.priors)
         # the last candidate's failures are the metric's; earlier ones are reasons to pass it over
         failures: list[str] | None = None if i == len(names) - 1 else []
         pe = steps.run("parameter_estimation", lambda family=family: parameter_estimation(
@@ -116,6 +120,10 @@ def select_likelihood(y: np.ndarray, eps: float, ranking, options: AnalysisOptio
 
 def _selection(ranking, options: AnalysisOptions, family, pe, ppc, selected_by: str,
                rejected: list[RejectedFamily]) -> Selection:
+    ranked = [r.family for r in ranking.ranked]
+    above = ranking.ranked[: ranked.index(family.name)] if family.name in ranked else ()
+    rejected = [RejectedFamily(r.family, f"degenerate fit: {r.degenerate}") for r in above
+                if r.is_degenerate] + rejected
     notes = ranking_notes(ranking)
     best = ranking.best.family
     if selected_by == "rank" and options.select == "ppc":
