@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bayesval.errors import ParameterError
-from bayesval.vehicles.params import TABLE_5_1, UNITS, AbstractParams
+from bayesval.vehicles.params import LOAD_SENSITIVITY, TABLE_5_1, UNITS, AbstractParams
 from bayesval.vehicles.reference_params import FIELD_DOCS, ReferenceParams
 from bayesval.vehicles.tyres import MagicFormulaLateral
 
@@ -40,8 +40,9 @@ BAD_VALUES = [
 # --------------------------------------------------------------------------------- Table 5.1
 def test_table_5_1_is_the_printed_table_and_the_abstract_defaults():
     assert TABLE_5_1 == PRINTED_TABLE_5_1
-    assert set(UNITS) == set(TABLE_5_1)
-    assert AbstractParams().as_dict() == PRINTED_TABLE_5_1
+    assert set(UNITS) == set(TABLE_5_1) | set(LOAD_SENSITIVITY)
+    # the load sensitivities of the cornering coefficients default to 0: the thesis's model
+    assert AbstractParams().as_dict() == {**PRINTED_TABLE_5_1, **dict.fromkeys(LOAD_SENSITIVITY, 0.0)}
 
 
 def test_the_reference_takes_table_5_1_and_documents_it_as_the_thesis():

@@ -76,11 +76,14 @@ class DistributionSpec(_Strict):
 
 
 class TestCaseSpec(_Strict):
-    """One test case: a name and overrides of the study's abstract-model parameters (Table 5.2)."""
+    """One test case: a name and changes of the study's abstract-model parameters (Table 5.2):
+    ``overrides`` (absolute values) and/or ``factors`` (multiples of the ``[vehicle]`` value, e.g. of a
+    calibrated Ccy11: ``factors = { Ccy11 = 2.0 }``); with neither it is the ``[vehicle]`` model itself."""
 
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
     description: str = ""
     overrides: dict[str, float] = Field(default_factory=dict)
+    factors: dict[str, float] = Field(default_factory=dict)
 
 
 class MetricSpec(_Strict):
@@ -146,6 +149,40 @@ class TimeseriesSpec(_Strict):
     nominal: dict[str, float] = Field(default_factory=dict)
 
 
+class CalibrationSpec(_Strict):
+    """``[calibration]``: what ``bayesval calibrate`` estimates, from which reference runs, and how
+    (``docs/calibration.md``; names and manoeuvres are checked by :mod:`bayesval.calibration`).
+
+    ``params``: abstract-model parameters to estimate (empty: the five Ccy and the five k);
+    ``manoeuvres``: calibration manoeuvres, each ``{ name = "step-steer", amplitude = 0.07, ... }``
+    (empty: a step steer and a slow ramp at the study speed); ``levels``: quantile levels of the
+    uncertain distributions at which the reference runs (0 and 1: the ends of the range);
+    ``priors``: ``scipy.stats`` priors by parameter name (default: broad, positive); ``channels``: the
+    time series compared; ``interval`` [s]: spacing of the compared points; ``draws``, ``walkers``,
+    ``burn``: ensemble MCMC draws (total, after burn-in), walkers (0: automatic) and burn-in steps;
+    ``max_rhat``: convergence limit."""
+
+    params: list[str] = Field(default_factory=list)
+    manoeuvres: list[dict[str, float | str]] = Field(default_factory=list)
+    levels: list[float] = Field(default_factory=lambda: [0.0, 0.5, 1.0], min_length=1)
+    priors: dict[str, DistributionSpec] = Field(default_factory=dict)
+    channels: list[str] = Field(
+        default_factory=lambda: ["yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation"], min_length=1)
+    interval: float = Field(default=0.1, gt=0)
+    draws: int = Field(default=6000, gt=0)
+    walkers: int = Field(default=0, ge=0)
+    burn: int = Field(default=60, ge=0)
+    max_rhat: float = Field(default=1.01, gt=1)
+
+    @field_validator("levels")
+    @classmethod
+    def _unit_interval(cls, levels: list[float]) -> list[float]:
+        bad = [q for q in levels if not 0.0 <= q <= 1.0]
+        if bad:
+            raise ValueError(f"quantile levels must lie in [0, 1]; got {bad[0]}")
+        return levels
+
+
 class StudySpec(_Strict):
     """The whole study file."""
 
@@ -164,9 +201,19 @@ class StudySpec(_Strict):
     differences: DifferencesSpec = Field(default_factory=DifferencesSpec)
     timeseries: TimeseriesSpec = Field(default_factory=TimeseriesSpec)
     analysis: AnalysisSpec = Field(default_factory=AnalysisSpec)
+    calibration: CalibrationSpec = Field(default_factory=CalibrationSpec)
 
 
 # --------------------------------------------------------------------------------------- the study
+def _scaled(base: AbstractParams, factors: dict[str, float], source: str | None = None) -> AbstractParams:
+    """``base`` with each parameter in ``factors`` multiplied by its factor (a test case's ``factors``)."""
+    known = base.as_dict()
+    for name, value in factors.items():
+        if name not in known:
+            raise ParameterError(name, value, f"unknown parameter; known: {sorted(known)}", source)
+    return base.with_overrides(source=source, **{k: known[k] * f for k, f in factors.items()})
+
+
 class Study:
     """A validated study: the parsed spec plus the objects built from it (parameters, manoeuvre).
 
@@ -203,10 +250,18 @@ class Study:
             if tc.name in names:
                 raise self.error(("test_cases", i, "name"), tc.name, "duplicate test-case name")
             names.add(tc.name)
+            both = sorted(set(tc.overrides) & set(tc.factors))
+            if both:
+                raise self.error(("test_cases", i, "factors", both[0]), tc.factors[both[0]],
+                                 "also given in overrides; give a parameter one or the other")
             try:
                 base.with_overrides(**tc.overrides)
             except ParameterError as exc:
                 raise self.error(("test_cases", i, "overrides", exc.field), exc.value, exc.reason) from None
+            try:
+                _scaled(base, tc.factors)
+            except ParameterError as exc:
+                raise self.error(("test_cases", i, "factors", exc.field), exc.value, exc.reason) from None
         _ = self.manoeuvre
         for name, dist in s.uncertain.items():
             try:
@@ -276,10 +331,12 @@ class Study:
         return AbstractParams().with_overrides(source=self.source, **self.spec.vehicle)
 
     def test_case_params(self) -> dict[str, AbstractParams]:
-        """Abstract-model parameters of every test case, by name."""
+        """Abstract-model parameters of every test case, by name: ``[vehicle]`` with the test case's
+        ``overrides`` (absolute values) and ``factors`` (multiples of the ``[vehicle]`` value)."""
         base = self.abstract_params()
         return {
-            tc.name: base.with_overrides(source=self.source, **tc.overrides) for tc in self.spec.test_cases
+            tc.name: _scaled(base, tc.factors, self.source).with_overrides(source=self.source, **tc.overrides)
+            for tc in self.spec.test_cases
         }
 
     @cached_property
@@ -320,9 +377,11 @@ class Study:
 
     def fingerprint(self) -> str:
         """SHA-256 of everything that determines the numbers: the study (all but ``samples``,
-        ``chunk_size`` and the statistics of ``[analysis]``) and the source code of the models, metrics
-        and campaign (so ``--resume`` never mixes chunks computed by another version of the physics)."""
+        ``chunk_size``, ``[calibration]`` and the statistics of ``[analysis]``) and the source code of
+        the models, metrics and campaign (so ``--resume`` never mixes chunks computed by another version
+        of the physics)."""
         skip = {"samples": True, "chunk_size": True, "description": True, "analysis": True,
+                "calibration": True,
                 "metrics": {"__all__": {"functional"}}}
         payload = self.spec.model_dump_json(exclude=skip)
         return hashlib.sha256((payload + code_fingerprint()).encode()).hexdigest()

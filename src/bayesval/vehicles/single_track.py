@@ -26,6 +26,15 @@ Tyres (Eqs. 3.12–3.15), sign convention
     front force acts in the wheel frame and is rotated by δ into the tractor frame (Eq. 3.6); its
     longitudinal component is carried by the (unmodelled) drive force.
 
+Load-dependent cornering coefficients (an extension of the thesis's model)
+    Ccy,ij(F_z,ij) = Ccy,ij · (1 + k_ij · (F_z,ij / F_z,ij,0 − 1)) per sample, with F_z,ij the axle's
+    static normal load — the load at t = 0 of ``DriveInputs`` (the vehicle driving straight before the
+    manoeuvre), else :func:`static_axle_loads` of the sample — and F_z,ij,0 :func:`static_axle_loads` of
+    the base parameters (zero payload). The coefficient is constant in time; the force still scales
+    with the instantaneous F_z,ij(t). All k = 0 (the default) leaves the coefficients untouched, bit for
+    bit. A coefficient that would not be > 0 at a sample's load is a :class:`ParameterError` naming the
+    k (:func:`bayesval.vehicles.params.load_scaled_coefficients`).
+
 Axle loads and added masses (§4.2)
     With ``DriveInputs`` (from a reference run) the axle normal forces F_z(t) and the speed come from
     the reference and the unit masses become m_i + m_add,i; yaw inertias are unchanged, as in the
@@ -51,7 +60,7 @@ parallel over samples. A sample whose state becomes non-finite or whose articula
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from typing import Literal
 
 import numpy as np
@@ -70,11 +79,14 @@ from bayesval.vehicles.integration import (
     to_stage_grid,
 )
 from bayesval.vehicles.outputs import AXLES, DEFAULT_DT, make_dataset
-from bayesval.vehicles.params import AbstractParams, G
+from bayesval.vehicles.params import CORNERING, LOAD_SENSITIVITY, AbstractParams, G, load_scaled_coefficients
 from bayesval.vehicles.tyres import cos_nb, sin_nb
 
-#: order of the parameter columns passed to the compiled kernel (the fields of AbstractParams).
+#: order of the parameter columns of :func:`_param_matrix` (the fields of AbstractParams).
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(AbstractParams))
+#: the columns the compiled kernel takes, in its order: every field but the load sensitivities, which
+#: enter through the cornering coefficients (:func:`kernel_params`).
+KERNEL_NAMES: tuple[str, ...] = tuple(n for n in PARAM_NAMES if n not in LOAD_SENSITIVITY)
 #: names of the state vector entries, in kernel order.
 STATE_NAMES: tuple[str, ...] = ("X1", "Y1", "psi1", "vy1", "r1", "phi", "r2")
 
@@ -82,6 +94,8 @@ _N_STATE = 7
 # kernel output rows
 _OUT = ("yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation",
         "x_front_axle", "y_front_axle", "x_rear_axle", "y_rear_axle")
+#: the output series of :class:`KernelRun`, in its order (variables of :mod:`bayesval.vehicles.outputs`).
+OUTPUTS: tuple[str, ...] = _OUT
 JACKKNIFE = 2  # failure code: articulation beyond 90 deg
 _FAIL_REASONS = {NONFINITE: "state became non-finite",
                  JACKKNIFE: "articulation angle exceeded 90 deg (jackknife)"}
@@ -99,7 +113,7 @@ def _rhs(y, delta, cd, u, du, fz, p, madd, dy):
     """Eq. 3.19 for one sample: writes dx/dt into ``dy`` and returns (ay1, ay2) [m/s²].
 
     y: state (STATE_NAMES); delta [rad] and cd = cos(delta); u = vx1 [m/s]; du = dvx1/dt [m/s²];
-    fz: 5 axle loads [N]; p: parameters in PARAM_NAMES order followed by the CoG shifts (e1, e2) [m]
+    fz: 5 axle loads [N]; p: parameters in KERNEL_NAMES order followed by the CoG shifts (e1, e2) [m]
     (:func:`kernel_params`); madd: (m_add1, m_add2) [kg].
     """
     psi1 = y[2]
@@ -311,7 +325,8 @@ def static_axle_loads(params: AbstractParams, *, per_sample: dict[str, np.ndarra
 
 def _param_matrix(params: AbstractParams, per_sample: dict[str, np.ndarray] | None,
                   n: int | None) -> np.ndarray:
-    """(n|1, 16) parameter columns; ``per_sample`` values are validated (finite, > 0, length n)."""
+    """(n|1, len(PARAM_NAMES)) parameter columns; ``per_sample`` values are validated (finite, length n,
+    and > 0 but for the load sensitivities k, which may have either sign)."""
     base = np.array([getattr(params, name) for name in PARAM_NAMES], dtype=float)
     if not per_sample:
         return base[None, :]
@@ -327,10 +342,11 @@ def _param_matrix(params: AbstractParams, per_sample: dict[str, np.ndarray] | No
             raise ParameterError(name, "per-sample values", f"unknown parameter; known: {list(PARAM_NAMES)}",
                                  "per_sample")
         v = np.asarray(values, dtype=float).reshape(-1)
-        bad = np.flatnonzero(~np.isfinite(v) | (v <= 0))
+        signed = name in LOAD_SENSITIVITY
+        bad = np.flatnonzero(~np.isfinite(v) if signed else ~np.isfinite(v) | (v <= 0))
         if bad.size:
-            raise ParameterError(f"{name}[{bad[0]}]", float(v[bad[0]]), "must be a finite number > 0",
-                                 "per_sample")
+            raise ParameterError(f"{name}[{bad[0]}]", float(v[bad[0]]),
+                                 "must be a finite number" + ("" if signed else " > 0"), "per_sample")
         cols[:, PARAM_NAMES.index(name)] = v
     return cols
 
@@ -338,20 +354,33 @@ def _param_matrix(params: AbstractParams, per_sample: dict[str, np.ndarray] | No
 AddedMassPlacement = Literal["load-points", "cog"]
 
 
-def kernel_params(cols: np.ndarray, madd: np.ndarray, added_mass_at: AddedMassPlacement = "load-points"
-                  ) -> np.ndarray:
-    """Kernel parameter rows (n, 18): ``cols`` (n|1, 16) with the lever arms measured from the CoGs
-    moved by the added masses (module docstring, §4.2), followed by the CoG shifts e1, e2 [m].
+def kernel_params(cols: np.ndarray, madd: np.ndarray, added_mass_at: AddedMassPlacement = "load-points",
+                  fz_static: np.ndarray | None = None, fz0: np.ndarray | None = None) -> np.ndarray:
+    """Kernel parameter rows (n, 18): the ``KERNEL_NAMES`` columns of ``cols`` (n|1, len(PARAM_NAMES))
+    with the lever arms measured from the CoGs moved by the added masses (module docstring, §4.2),
+    followed by the CoG shifts e1, e2 [m].
 
     ``"load-points"``: m_add,1 at the fifth wheel (d_1 = lc12), m_add,2 at the tridem centroid
     (d_2 = (l21 + l22 + l23)/3), e_i = m_add,i d_i / (m_i + m_add,i); ``"cog"``: e_i = 0.
+    Where a load sensitivity k is not 0 the cornering coefficients are those at the static loads
+    ``fz_static`` (n|1, 5) relative to the zero-payload loads ``fz0`` (1, 5) [N]
+    (:func:`bayesval.vehicles.params.load_scaled_coefficients`); with all k = 0 they are ``cols``'s.
     """
     if added_mass_at not in ("load-points", "cog"):
         raise ParameterError("added_mass_at", added_mass_at, "must be 'load-points' or 'cog'", "argument")
-    n = max(cols.shape[0], madd.shape[0])
-    k = np.array(np.broadcast_to(cols, (n, cols.shape[1])), dtype=float)
+    n = max(cols.shape[0], madd.shape[0], 1 if fz_static is None else fz_static.shape[0])
+    full = np.broadcast_to(cols, (n, cols.shape[1]))
+    ix_all = {name: j for j, name in enumerate(PARAM_NAMES)}
+    k = np.array(full[:, [ix_all[name] for name in KERNEL_NAMES]], dtype=float)
+    ix = {name: j for j, name in enumerate(KERNEL_NAMES)}
+    sens = full[:, [ix_all[name] for name in LOAD_SENSITIVITY]]
+    if np.any(sens != 0.0):
+        if fz_static is None or fz0 is None:
+            raise ParameterError("k", "load sensitivities", "need the static and zero-payload axle loads",
+                                 "argument")
+        c = [ix[name] for name in CORNERING]
+        k[:, c] = load_scaled_coefficients(k[:, c], sens, fz_static, fz0)
     ma = np.broadcast_to(np.asarray(madd, dtype=float), (n, 2))
-    ix = {name: j for j, name in enumerate(PARAM_NAMES)}
     e = np.zeros((n, 2))
     if added_mass_at == "load-points":
         lbar = (k[:, ix["l21"]] + k[:, ix["l22"]] + k[:, ix["l23"]]) / 3.0
@@ -415,30 +444,32 @@ def _check_inputs(inputs: DriveInputs, t: np.ndarray, params: np.ndarray) -> Non
         raise ParameterError(f"m{u + 1} + m_add{u + 1}[{i}]", float(masses[i, u]), "must be > 0", "inputs")
 
 
-def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float = DEFAULT_DT,
-                      inputs: DriveInputs | None = None, n_samples: int | None = None,
-                      per_sample: dict[str, np.ndarray] | None = None,
-                      added_mass_at: AddedMassPlacement = "load-points") -> xr.Dataset:
-    """Simulate the abstract model for a batch of samples (thesis §3.2; inputs as §4.2/§5.2.1).
+@dataclass(frozen=True)
+class KernelRun:
+    """The raw result of :func:`integrate_abstract`: ``series`` (len(OUTPUTS), n, N + 1) in
+    :data:`OUTPUTS` order on the grid ``t`` [s] (NaN after a failure), ``fail_code``/``fail_step`` (n,)
+    (0 / −1 where the sample completed), and what :func:`simulate_abstract` needs to build its Dataset."""
 
-    Parameters
-    ----------
-    params:     base parameters (Table 5.1 defaults).
-    manoeuvre:  steering input δ(t) [rad]; without ``inputs`` also the constant speed [m/s].
-    dt:         fixed RK4 step [s]; must divide the manoeuvre duration.
-    inputs:     speed profile, axle loads and added masses per sample from a reference run; without
-                it: constant speed ``manoeuvre.speed``, static axle loads, m_add = 0.
-    n_samples:  number of samples when neither ``inputs`` nor ``per_sample`` fixes it.
-    per_sample: per-sample values (n,) of any :class:`AbstractParams` field, e.g. ``{"Ccy11": ...}``.
-    added_mass_at: where the added masses sit, ``"load-points"`` (default) or ``"cog"`` (module
-                docstring).
+    t: np.ndarray
+    series: np.ndarray
+    fail_code: np.ndarray
+    fail_step: np.ndarray
+    steer: np.ndarray
+    vx: np.ndarray
+    fz: np.ndarray
+    m_add: np.ndarray
 
-    Returns
-    -------
-    Dataset (sample, time) in the schema of :func:`bayesval.vehicles.outputs.make_dataset` with
-    ``failed``/``failure_reason`` per sample (time series NaN after a failure) and ``m_add1``,
-    ``m_add2`` (sample) [kg].
-    """
+    @property
+    def failed(self) -> np.ndarray:
+        return self.fail_code > 0
+
+
+def integrate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float = DEFAULT_DT,
+                       inputs: DriveInputs | None = None, n_samples: int | None = None,
+                       per_sample: dict[str, np.ndarray] | None = None,
+                       added_mass_at: AddedMassPlacement = "load-points") -> KernelRun:
+    """:func:`simulate_abstract` without the Dataset: the output series as one array, for callers that
+    run the model many times (calibration). Arguments as :func:`simulate_abstract`."""
     t = manoeuvre.time_grid(dt)
     n = _sample_count(inputs, n_samples, per_sample)
     cols = _param_matrix(params, per_sample, n)
@@ -467,7 +498,9 @@ def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float
     out = np.empty((len(_OUT), n, t.size))
     fail_code = np.zeros(n, dtype=np.int64)
     fail_step = np.full(n, -1, dtype=np.int64)
-    kparams = kernel_params(cols, madd, added_mass_at)
+    # static loads for the load-dependent coefficients: at t = 0 (driving straight, before the manoeuvre)
+    kparams = kernel_params(cols, madd, added_mass_at, fz_static=fz_stage[:, :, 0],
+                            fz0=static_axle_loads(params))
     _integrate(kparams, steer_stage, np.cos(steer_stage), np.ascontiguousarray(vx_stage),
                np.ascontiguousarray(dvx_stage), np.ascontiguousarray(fz_stage),
                np.ascontiguousarray(madd), float(dt), out, fail_code, fail_step)
@@ -475,10 +508,42 @@ def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float
     # the moved CoG starts at the origin; translate so the unladen CoG does, as in the reference
     out[_OUT.index("x_front_axle")] -= kparams[:, 16:17]
     out[_OUT.index("x_rear_axle")] -= kparams[:, 16:17]
+    return KernelRun(t=t, series=out, fail_code=fail_code, fail_step=fail_step, steer=steer_stage[0::2],
+                     vx=vx_out, fz=fz_out, m_add=madd)
+
+
+def simulate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float = DEFAULT_DT,
+                      inputs: DriveInputs | None = None, n_samples: int | None = None,
+                      per_sample: dict[str, np.ndarray] | None = None,
+                      added_mass_at: AddedMassPlacement = "load-points") -> xr.Dataset:
+    """Simulate the abstract model for a batch of samples (thesis §3.2; inputs as §4.2/§5.2.1).
+
+    Parameters
+    ----------
+    params:     base parameters (Table 5.1 defaults).
+    manoeuvre:  steering input δ(t) [rad]; without ``inputs`` also the constant speed [m/s].
+    dt:         fixed RK4 step [s]; must divide the manoeuvre duration.
+    inputs:     speed profile, axle loads and added masses per sample from a reference run; without
+                it: constant speed ``manoeuvre.speed``, static axle loads, m_add = 0.
+    n_samples:  number of samples when neither ``inputs`` nor ``per_sample`` fixes it.
+    per_sample: per-sample values (n,) of any :class:`AbstractParams` field, e.g. ``{"Ccy11": ...}``.
+    added_mass_at: where the added masses sit, ``"load-points"`` (default) or ``"cog"`` (module
+                docstring).
+
+    Returns
+    -------
+    Dataset (sample, time) in the schema of :func:`bayesval.vehicles.outputs.make_dataset` with
+    ``failed``/``failure_reason`` per sample (time series NaN after a failure) and ``m_add1``,
+    ``m_add2`` (sample) [kg].
+    """
+    run = integrate_abstract(params, manoeuvre, dt=dt, inputs=inputs, n_samples=n_samples,
+                             per_sample=per_sample, added_mass_at=added_mass_at)
+    t, out, fail_code, fail_step = run.t, run.series, run.fail_code, run.fail_step
+    n, madd, vx_out, fz_out = out.shape[1], run.m_add, run.vx, run.fz
     failed = fail_code > 0
     reasons = [f"{_FAIL_REASONS[int(c)]} at t = {t[s]:.4g} s" if c else ""
                for c, s in zip(fail_code, fail_step, strict=True)]
-    data: dict[str, np.ndarray] = {"steer": np.broadcast_to(steer_stage[0::2], (n, t.size)), "vx1": vx_out}
+    data: dict[str, np.ndarray] = {"steer": np.broadcast_to(run.steer, (n, t.size)), "vx1": vx_out}
     data.update({name: out[j] for j, name in enumerate(_OUT)})
     data.update({f"fz_{a}": fz_out[:, j, :] for j, a in enumerate(AXLES)})
     if failed.any():  # mark every series of a failed sample NaN from the failure on
@@ -504,14 +569,15 @@ def make_rhs(params: AbstractParams, manoeuvre: Manoeuvre, *, fz: np.ndarray | N
              ) -> Callable[[float, np.ndarray], np.ndarray]:
     """The same right-hand side as :func:`simulate_abstract` for one sample, as ``f(t, x) -> dx/dt``.
 
-    ``fz`` (5,) axle loads [N] (default: static), ``m_add`` [kg], ``speed(t) -> (vx1, dvx1/dt)``
+    ``fz`` (5,) axle loads [N] (default: static; also the static loads of the load-dependent cornering
+    coefficients), ``m_add`` [kg], ``speed(t) -> (vx1, dvx1/dt)``
     (default: the manoeuvre's constant speed). The initial state is ``np.zeros(7)``
     (:data:`STATE_NAMES`). Meant for per-sample integrators such as ``scipy.integrate.solve_ivp``.
     """
     ma = np.asarray(m_add, dtype=float)
-    p = kernel_params(np.array([[getattr(params, name) for name in PARAM_NAMES]], dtype=float),
-                      ma[None, :], added_mass_at)[0]
     loads = static_axle_loads(params)[0] if fz is None else np.asarray(fz, dtype=float)
+    p = kernel_params(np.array([[getattr(params, name) for name in PARAM_NAMES]], dtype=float),
+                      ma[None, :], added_mass_at, fz_static=loads[None, :], fz0=static_axle_loads(params))[0]
     v0 = float(manoeuvre.speed)
 
     def f(t: float, x: np.ndarray) -> np.ndarray:
