@@ -52,6 +52,12 @@ def assert_user_error(res, *needles: str) -> None:
 
 #: per command: (arguments, words the error line must contain); paths filled in from ``files``
 BAD_VALUES = {
+    "calibrate": [
+        (["{study}", "--out", "{tmp}/k1", "--params", "Ccy11,Cyy12"], ["--params", "Cyy12", "not a parameter"]),
+        (["{study}", "--out", "{tmp}/k2", "--manoeuvres", "slalom"], ["--manoeuvres", "slalom", "step-steer"]),
+        (["{study}", "--out", "{tmp}/k3", "--samples", "0"], ["--samples", "0"]),
+        (["{study}", "--out", "{plain}/k"], ["--out", "plain.txt", "not a folder"]),
+    ],
     "campaign": [
         (["{study}", "--out", "{tmp}/c1", "--chunk-size", "0"], ["chunk_size", "0"]),
         (["{study}", "--out", "{plain}/c", "--no-progress"], ["--out", "plain.txt", "not a folder"]),
@@ -172,7 +178,7 @@ def test_the_same_option_has_the_same_flags_on_every_command():
               "--analysis-workers": "-j"}
     for long, short in shorts.items():
         assert all(short in v for v in seen[long].values()), long
-    assert set(seen["--out"]) == {"campaign", "demo", "run", "simulate"}
+    assert set(seen["--out"]) == {"calibrate", "campaign", "demo", "run", "simulate"}
     assert set(seen["--mc-method"]) == {"run", "test"}
     assert set(seen["--column"]) == {"fit", "test"}
     assert set(seen["--json"]) == {"fit", "metrics", "test"}

@@ -168,10 +168,10 @@ class CalibrationSpec(_Strict):
     priors: dict[str, DistributionSpec] = Field(default_factory=dict)
     channels: list[str] = Field(
         default_factory=lambda: ["yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation"], min_length=1)
-    interval: float = Field(default=0.1, gt=0)
-    draws: int = Field(default=6000, gt=0)
+    interval: float = Field(default=0.5, gt=0)
+    draws: int = Field(default=8000, gt=0)
     walkers: int = Field(default=0, ge=0)
-    burn: int = Field(default=60, ge=0)
+    burn: int = Field(default=40, ge=0)
     max_rhat: float = Field(default=1.01, gt=1)
 
     @field_validator("levels")

@@ -411,7 +411,7 @@ def _sample_count(inputs: DriveInputs | None, n_samples: int | None,
     return next(iter(candidates.values()), 1)
 
 
-def _check_inputs(inputs: DriveInputs, t: np.ndarray, params: np.ndarray) -> None:
+def _check_inputs(inputs: DriveInputs, t: np.ndarray) -> None:
     """Validate a reference run's inputs against the time grid, before any integration."""
     n = inputs.n_samples
     if inputs.t.shape != t.shape or not np.allclose(inputs.t, t, rtol=0, atol=1e-9):
@@ -437,11 +437,58 @@ def _check_inputs(inputs: DriveInputs, t: np.ndarray, params: np.ndarray) -> Non
         i, a, k = bad[0]
         raise ParameterError(f"inputs.fz_{AXLES[a]}[{i}, {k}]", float(inputs.fz[i, a, k]),
                              "axle load must be >= 0", "inputs")
-    masses = params[:, :2] + inputs.m_add
+
+
+def _check_masses(params: np.ndarray, m_add: np.ndarray) -> None:
+    """Unit masses with the added masses must be > 0; ``params`` (n|1, ...) columns, ``m_add`` (n|1, 2)."""
+    masses = params[:, :2] + m_add
     bad = np.argwhere(masses <= 0)
     if bad.size:
         i, u = bad[0]
         raise ParameterError(f"m{u + 1} + m_add{u + 1}[{i}]", float(masses[i, u]), "must be > 0", "inputs")
+
+
+@dataclass(frozen=True)
+class StagedInputs:
+    """A reference run's inputs (:class:`DriveInputs`), checked and put on the RK4 stage grid once, for
+    many runs of the abstract model with other parameters (:func:`stage_inputs`, :meth:`repeat`).
+
+    ``vx``, ``dvx`` (n, 2N + 1) [m/s, m/s²]; ``fz`` (n, 5, 2N + 1 | 1) [N] (one column: constant in
+    time); ``m_add`` (n, 2) [kg]; ``t`` the output grid and ``raw`` the inputs as given."""
+
+    t: np.ndarray
+    vx: np.ndarray
+    dvx: np.ndarray
+    fz: np.ndarray
+    m_add: np.ndarray
+    raw: DriveInputs
+
+    @property
+    def n_samples(self) -> int:
+        return self.vx.shape[0]
+
+    def repeat(self, m: int) -> StagedInputs:
+        """The inputs of all samples, ``m`` times over (sample ``w · n + j`` has the inputs of ``j``)."""
+        def tile(a: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(np.tile(a, (m,) + (1,) * (a.ndim - 1)))
+
+        raw = DriveInputs(t=self.raw.t, vx=tile(self.raw.vx), fz=tile(self.raw.fz),
+                          m_add=tile(self.raw.m_add))
+        return StagedInputs(t=self.t, vx=tile(self.vx), dvx=tile(self.dvx), fz=tile(self.fz),
+                            m_add=tile(self.m_add), raw=raw)
+
+
+def stage_inputs(inputs: DriveInputs, manoeuvre: Manoeuvre, dt: float = DEFAULT_DT) -> StagedInputs:
+    """Check ``inputs`` against the manoeuvre's grid and interpolate them to the stage grid."""
+    t = manoeuvre.time_grid(dt)
+    _check_inputs(inputs, t)
+    fz_in = np.asarray(inputs.fz, dtype=float)
+    # loads constant in time (static loads of a reference) are passed as one column
+    fz_stage = fz_in[:, :, :1] if np.all(fz_in == fz_in[:, :, :1]) else to_stage_grid(fz_in)
+    return StagedInputs(t=t, vx=np.ascontiguousarray(to_stage_grid(inputs.vx)),
+                        dvx=np.ascontiguousarray(stage_slopes(inputs.vx, dt)),
+                        fz=np.ascontiguousarray(fz_stage),
+                        m_add=np.ascontiguousarray(inputs.m_add, dtype=float), raw=inputs)
 
 
 @dataclass(frozen=True)
@@ -465,12 +512,19 @@ class KernelRun:
 
 
 def integrate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: float = DEFAULT_DT,
-                       inputs: DriveInputs | None = None, n_samples: int | None = None,
+                       inputs: DriveInputs | StagedInputs | None = None, n_samples: int | None = None,
                        per_sample: dict[str, np.ndarray] | None = None,
                        added_mass_at: AddedMassPlacement = "load-points") -> KernelRun:
     """:func:`simulate_abstract` without the Dataset: the output series as one array, for callers that
-    run the model many times (calibration). Arguments as :func:`simulate_abstract`."""
+    run the model many times (calibration), which may pass :func:`stage_inputs` once instead of the
+    ``DriveInputs``. Other arguments as :func:`simulate_abstract`."""
     t = manoeuvre.time_grid(dt)
+    if isinstance(inputs, DriveInputs):
+        inputs = stage_inputs(inputs, manoeuvre, dt)
+    elif inputs is not None and (inputs.t.shape != t.shape
+                                 or not np.allclose(inputs.t, t, rtol=0, atol=1e-9)):
+        raise ParameterError("inputs.t", f"{inputs.t.size} points", f"must equal the simulation grid "
+                             f"({t.size} points, dt = {dt:g} s)", "inputs")
     n = _sample_count(inputs, n_samples, per_sample)
     cols = _param_matrix(params, per_sample, n)
     t_stage = stage_times(t)
@@ -485,15 +539,10 @@ def integrate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: floa
         fz_out = np.broadcast_to(fz_stage, (n, 5, t.size))
         vx_out = np.broadcast_to(vx_stage, (n, t.size))
     else:
-        _check_inputs(inputs, t, np.broadcast_to(cols, (n, cols.shape[1])))
-        vx_stage = to_stage_grid(inputs.vx)
-        dvx_stage = stage_slopes(inputs.vx, dt)
-        fz_in = np.asarray(inputs.fz, dtype=float)
-        # loads constant in time (static loads of a reference) are passed as one column
-        fz_stage = fz_in[:, :, :1] if np.all(fz_in == fz_in[:, :, :1]) else to_stage_grid(fz_in)
-        madd = np.asarray(inputs.m_add, dtype=float)
-        fz_out = np.asarray(inputs.fz, dtype=float)
-        vx_out = np.asarray(inputs.vx, dtype=float)
+        _check_masses(cols, inputs.m_add)
+        vx_stage, dvx_stage, fz_stage, madd = inputs.vx, inputs.dvx, inputs.fz, inputs.m_add
+        fz_out = np.asarray(inputs.raw.fz, dtype=float)
+        vx_out = np.asarray(inputs.raw.vx, dtype=float)
 
     out = np.empty((len(_OUT), n, t.size))
     fail_code = np.zeros(n, dtype=np.int64)
