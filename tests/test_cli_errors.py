@@ -53,8 +53,10 @@ def assert_user_error(res, *needles: str) -> None:
 #: per command: (arguments, words the error line must contain); paths filled in from ``files``
 BAD_VALUES = {
     "calibrate": [
-        (["{study}", "--out", "{tmp}/k1", "--params", "Ccy11,Cyy12"], ["--params", "Cyy12", "not a parameter"]),
-        (["{study}", "--out", "{tmp}/k2", "--manoeuvres", "slalom"], ["--manoeuvres", "slalom", "step-steer"]),
+        (["{study}", "--out", "{tmp}/k1", "--params", "Ccy11,Cyy12"],
+         ["--params", "Cyy12", "not a parameter"]),
+        (["{study}", "--out", "{tmp}/k2", "--manoeuvres", "slalom"],
+         ["--manoeuvres", "slalom", "step-steer"]),
         (["{study}", "--out", "{tmp}/k3", "--samples", "0"], ["--samples", "0"]),
         (["{study}", "--out", "{plain}/k"], ["--out", "plain.txt", "not a folder"]),
     ],

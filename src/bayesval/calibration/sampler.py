@@ -120,9 +120,13 @@ def sample_posterior(post: Posterior, fit: LaplaceFit, *, walkers: int, draws: i
 def convergence(values: np.ndarray) -> dict[str, np.ndarray]:
     """R-hat (rank-normalised, split), bulk and tail ESS per column of ``values`` (steps, walkers, q),
     the walkers taken as chains (ArviZ)."""
+    import warnings
+
     import arviz as az
 
-    ds = az.convert_to_dataset({"x": np.moveaxis(values, 0, 1)})  # (chain, draw, q)
+    with warnings.catch_warnings():  # ArviZ's shape guess warns when there are more chains than draws
+        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        ds = az.convert_to_dataset({"x": np.moveaxis(values, 0, 1)})  # (chain, draw, q)
     return {"rhat": np.atleast_1d(az.rhat(ds)["x"].values),
             "ess_bulk": np.atleast_1d(az.ess(ds, method="bulk")["x"].values),
             "ess_tail": np.atleast_1d(az.ess(ds, method="tail")["x"].values)}
