@@ -23,7 +23,7 @@ SETS = {
 
 def main() -> dict:
     study = load_study(None)
-    calibrate(study, params=["Ccy11"], draws=32, seed=1)  # compile / load the kernels
+    calibrate(study, params=["Ccy11"], draws=320, seed=1)  # compile / load the kernels
     out: dict = {"load_average_1min": psutil.getloadavg()[0]}
     for name, params in SETS.items():
         t0 = time.perf_counter()

@@ -26,6 +26,7 @@ from scipy.optimize import least_squares, minimize_scalar
 from bayesval.calibration.data import CalibrationData
 from bayesval.calibration.design import Parameter
 from bayesval.calibration.forward import ForwardModel
+from bayesval.errors import SimulationError
 
 #: shape α of the inverse-gamma prior of σ_c², and its scale as a fraction of the channel's rms
 NOISE_ALPHA = 1.0
@@ -70,9 +71,11 @@ class Posterior:
 
     def u_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Support in u, shrunk by a hair so that a bounded optimiser never reaches a zero coefficient."""
-        margin = 1e-6 * (1.0 + np.abs(self.lower))
-        lo = np.where(self.positive, -np.inf, self.lower + margin)
-        hi = np.where(self.positive, np.inf, self.upper - margin)
+        with np.errstate(invalid="ignore"):
+            lo = np.where(self.positive | ~np.isfinite(self.lower), -np.inf,
+                          self.lower + 1e-6 * (1.0 + np.abs(self.lower)))
+            hi = np.where(self.positive | ~np.isfinite(self.upper), np.inf,
+                          self.upper - 1e-6 * (1.0 + np.abs(self.upper)))
         return lo, hi
 
     # -- prior
@@ -190,9 +193,7 @@ def fit_mode(post: Posterior, start: np.ndarray | None = None, *, max_outer: int
 
     sse = post.sse(u)[0][0]
     if not np.all(np.isfinite(sse)):
-        from bayesval.errors import SimulationError
-
-        raise SimulationError("the abstract model fails at the starting values of the calibration")
+        raise SimulationError("calibration: the abstract model fails at the [vehicle] values it starts from")
     iterations = 0
     prev = -np.inf
     for _ in range(max_outer):
@@ -262,8 +263,9 @@ def least_squares_fit(post: Posterior, start: np.ndarray | None = None) -> Least
     t0 = time.perf_counter()
     n0 = post.forward.evaluations
     theta0 = np.array([p.start for p in post.parameters]) if start is None else np.asarray(start, float)
-    lo = np.where(post.positive, 1e-6 * np.abs(theta0), post.lower + 1e-6 * (1 + np.abs(post.lower)))
-    hi = np.where(post.positive, np.inf, post.upper - 1e-6 * (1 + np.abs(post.upper)))
+    lo_u, hi_u = post.u_bounds()  # the k's support shrunk by a hair; positive parameters above 0
+    lo = np.where(post.positive, 1e-6 * np.abs(theta0), lo_u)
+    hi = np.where(post.positive, np.inf, hi_u)
     scale = post.rms[:, None]
 
     def pred_jac(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

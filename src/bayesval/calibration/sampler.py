@@ -20,6 +20,7 @@ import numpy as np
 from scipy import stats
 
 from bayesval.calibration.posterior import LaplaceFit, Posterior
+from bayesval.errors import SimulationError
 from bayesval.progress import NullProgress, Progress
 
 DF = 8.0
@@ -68,7 +69,8 @@ def _initial(post: Posterior, proposal: _Proposal, walkers: int, random) -> np.n
         out = np.vstack([out, x[np.isfinite(post.log_prior(x))]])
         if out.shape[0] >= walkers:
             return out[:walkers]
-    raise RuntimeError("the Laplace proposal puts almost no mass inside the prior's support")
+    raise SimulationError("calibration: the Laplace proposal puts almost no mass inside the prior's support "
+                          "(a prior or bound far from the posterior mode)")
 
 
 def _run(post: Posterior, proposal: _Proposal, start: np.ndarray, steps: int, seed: int,
