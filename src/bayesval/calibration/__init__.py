@@ -35,8 +35,11 @@ __all__ = [
     "DEFAULT_PARAMS",
     "CalibrationError",
     "CalibrationResult",
+    "Design",
+    "ForwardModel",
     "calibrate",
     "least_squares_calibration",
+    "make_design",
     "write_calibration",
 ]
 
@@ -98,5 +101,3 @@ def write_calibration(result: CalibrationResult, out_dir: str | Path) -> dict[st
 
     return write_all(result, Path(out_dir))
 
-
-__all__ += ["ForwardModel", "make_design"]
