@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from bayesval.cli import app
@@ -45,3 +46,56 @@ def test_cli_rejects_unknown_method(tmp_path):
     p = _csv(tmp_path, [0.01, 0.02, 0.03])
     res = CliRunner().invoke(app, ["test", str(p), "--family", "beta", "--eps", "0.06", "--method", "bridge"])
     assert res.exit_code == 2 and "--method" in res.output
+
+
+def _run(tmp_path, values, *args):
+    res = CliRunner().invoke(app, ["test", str(_csv(tmp_path, values)), *args])
+    return res
+
+
+def test_three_points_are_an_error_not_extreme_evidence(tmp_path):
+    res = _run(tmp_path, [0.01, 0.02, 0.03], "--family", "beta", "--eps", "0.06")
+    assert res.exit_code == 2 and "at least 10 samples" in res.output and "evidence for H0" not in res.output
+
+
+@pytest.mark.parametrize("eps", [0.001, 0.06, 0.5])
+def test_a_perfect_model_passes_for_every_eps(tmp_path, eps):
+    out = tmp_path / "r.json"
+    res = _run(tmp_path, [0.0] * 50, "--family", "none", "--functional", "coverage", "--eps", str(eps),
+               "--json", str(out))
+    assert res.exit_code == 0, res.output
+    f = json.loads(out.read_text())["functional"]
+    assert f["decision_pe"] == f["decision_mc"] == "valid" and f["p_h0"] == 1.0
+    assert f["log10_bf01"] is None and "constant" in f["log10_bf01_reason"]
+
+
+OUTSIDE = [([-0.01] + [0.02] * 30, "beta"), ([0.5, 1.2] + [0.02] * 30, "beta"), ([-0.5] + [0.02] * 30, "gamma")]
+
+
+@pytest.mark.parametrize("values, family", OUTSIDE)
+def test_data_outside_the_support_is_one_clear_line_before_any_sampler(tmp_path, values, family):
+    res = _run(tmp_path, values, "--family", family, "--eps", "0.06")
+    assert res.exit_code == 2 and "outside the support" in res.output
+    assert "Traceback" not in res.output and "panick" not in res.output
+
+
+def test_family_auto_lists_each_family_with_its_evidence_and_weight(tmp_path):
+    y = np.random.default_rng(3).beta(3.0, 90.0, 200)
+    out = tmp_path / "r.json"
+    res = _run(tmp_path, y, "--family", "auto", "--functional", "quantile:0.95", "--eps", "0.06",
+               "--seed", "2", "--json", str(out))
+    assert res.exit_code == 0, res.output
+    doc = json.loads(out.read_text())
+    f = doc["functional"]
+    assert {"name", "family", "posterior_mean", "hdi", "p_h0", "log10_bf01", "log10_bf01_reason",
+            "decision_pe", "decision_mc"} <= set(f)
+    assert f["family"] == "auto" and f["name"] == "quantile:0.95"
+    weights = [w["weight"] for w in f["families"]]
+    assert len(weights) >= 2 and abs(sum(weights) - 1) < 1e-9
+    assert {"family", "log_evidence", "weight", "p_h0"} <= set(f["families"][0])
+    assert doc["parameter_estimation"]["decision"] in ("valid", "invalid", "inconclusive")  # today's keys
+
+
+def test_location_cannot_be_family_free(tmp_path):
+    res = _run(tmp_path, np.linspace(0.01, 0.02, 20), "--family", "none", "--eps", "0.06")
+    assert res.exit_code == 2 and "θ_l" in res.output

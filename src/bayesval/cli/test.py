@@ -1,62 +1,139 @@
-"""`bayesval test DATA.csv [--column d] --family NAME --eps E`: the Bayesian interval hypothesis tests
-of one metric — parameter estimation (HDI vs ROPE, §4.4), model comparison (B01, κ, §4.5) and the
-posterior predictive check (Eq. 2.5) — printed as a decision table, optionally written as JSON."""
+"""`bayesval test DATA.csv --column d --eps E --family NAME|auto|none [--functional F]`: the Bayesian
+hypothesis tests of one column of d, printed as a decision table, optionally written as JSON.
+
+* ``functional``: the hypothesis on a functional of d — ``location`` (the family's θ_l, the thesis,
+  the default), ``mean``, ``median``, ``quantile:Q`` or ``coverage`` (H0: P(d ≤ ε) ≥ ``--coverage``) —
+  by one family (``--family NAME``), averaged over the best-ranked families (``auto``) or family-free
+  (``none``: the Bayesian bootstrap and the binomial coverage test);
+* beside it, the thesis's test on θ_l (parameter estimation, §4.4; model comparison, §4.5) with its
+  posterior predictive check (Eq. 2.5), on ``NAME`` or, for ``auto``/``none``, on the best-ranked
+  family whose fit is not degenerate.
+"""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
+import numpy as np
 import typer
 from rich.markup import escape
 
 from bayesval.cli._app import command, stdout_console
-from bayesval.cli.options import Column, McMethod, Seed, check_mc_method, checked_by, json_file
+from bayesval.cli.options import Column, McMethod, Priors, Seed, check_mc_method, checked_by, json_file
 from bayesval.errors import ParameterError
+
+SOURCE = "command line"
 
 
 def run_tests(y, family: str, eps: float, method: str = "default", prior_h0: float = 0.5,
-              threshold: float = 0.9, random_seed: int | None = None, source: str = "argument") -> dict:
-    """The three analyses of one metric as the JSON sections ``parameter_estimation``,
-    ``model_comparison`` and ``ppc``."""
+              threshold: float = 0.9, random_seed: int | None = None, source: str = "argument", *,
+              functional: str = "location", coverage: float | None = None, priors: str = "default") -> dict:
+    """The JSON document of ``bayesval test``: ``data``, ``family``, ``eps``, the thesis's
+    ``parameter_estimation``, ``model_comparison`` and ``ppc`` on θ_l of ``family`` (null with a
+    ``thesis_reason`` where no family can carry them, e.g. constant data), and ``functional``."""
     from bayesval.hypothesis import model_comparison, parameter_estimation, posterior_predictive_check
+    from bayesval.hypothesis.functionals import (
+        checked_data,
+        functional_hypothesis,
+        is_point_mass,
+        parse_functional,
+    )
+    from bayesval.likelihood.families import FAMILIES, get_family
 
-    pe = parameter_estimation(y, family, eps, random_seed=random_seed, source=source)
-    mc = model_comparison(y, family, eps, prior_h0, method=method, threshold=threshold,
-                          random_seed=random_seed, source=source)
-    ppc = posterior_predictive_check(y, family, pe, random_seed=random_seed)
-    return {"data": {"source": source, "n": int(len(y))}, "family": family, "eps": eps,
-            "parameter_estimation": pe.to_dict(), "model_comparison": mc.to_dict(), "ppc": ppc.to_dict()}
+    y = checked_data(y, source)
+    if coverage is not None and functional != "coverage":
+        raise ParameterError("--coverage", coverage, f"goes with --functional coverage, not {functional!r}",
+                             SOURCE)
+    f = parse_functional(f"coverage:{coverage}" if coverage is not None else functional, SOURCE)
+    if family not in ("auto", "none") and family not in FAMILIES:
+        raise ParameterError("--family", family, "must be auto, none or one of "
+                             f"{', '.join(sorted(FAMILIES))}", SOURCE)
+    if f.kind == "location" and family in ("auto", "none"):
+        raise ParameterError("--functional", "location", "θ_l is a parameter of one family; with --family "
+                             f"{family} test mean, median, quantile:Q or coverage", SOURCE)
+    fam = get_family(family, priors=priors) if family in FAMILIES else None
+    if fam is not None:
+        fam.check_support(y, source)       # before any quadrature or sampler starts
+    common = {"prior_h0": prior_h0, "threshold": threshold, "random_seed": random_seed}
+    extra = {"priors": priors} if family == "auto" else {}
+    result = functional_hypothesis(y, f, eps, fam if fam is not None else family, **common, **extra,
+                                   source=source)
+    out: dict[str, Any] = {"data": {"source": source, "n": int(y.size)}, "family": family, "eps": eps,
+                           "priors": priors, "parameter_estimation": None, "model_comparison": None,
+                           "ppc": None}
+    thesis = fam
+    if thesis is None and not is_point_mass(y):
+        from bayesval.likelihood.ranking import rank_families
+
+        ranking = rank_families(y, source=source)
+        row = (ranking.candidates or ranking.ranked or [None])[0]
+        thesis = get_family(row.family, priors=priors) if row is not None else None
+    if is_point_mass(y):
+        out["thesis_reason"] = (f"the data are constant (d ≡ {y[0]:g}): no likelihood family can be "
+                                "fitted; the functional's point mass answers the hypothesis")
+    elif thesis is not None:
+        pe = parameter_estimation(y, thesis, eps, random_seed=random_seed, source=source)
+        mc = model_comparison(y, thesis, eps, prior_h0, method=method, threshold=threshold,
+                              random_seed=random_seed, source=source)
+        ppc = posterior_predictive_check(y, thesis, pe, random_seed=random_seed)
+        out.update(family=thesis.name if fam is None else family, parameter_estimation=pe.to_dict(),
+                   model_comparison=mc.to_dict(), ppc=ppc.to_dict())
+        if fam is None:
+            out["thesis_family"] = thesis.name
+    out["functional"] = result.to_dict()
+    return out
 
 
 def _table(out: dict):
     from rich.table import Table
 
+    f = out["functional"]
+    how = {"none": "family-free", "auto": "family-averaged"}.get(f["family"], f["family"])
+    t = Table(title=f"{f['h0']} by {how} inference, n = {out['data']['n']}", title_justify="left")
+    for name in ("test", "result", "decision"):
+        t.add_column(name)
+    lo, hi = f["hdi"]
+    t.add_row(f"{f['name']}: parameter estimation", f"{f['hdi_prob']:.0%} HDI [{lo:.4g}, {hi:.4g}], "
+              f"P(H0 | d) = {f['p_h0']:.4g} ({f['method']})", f["decision_pe"])
+    bf = (f"log10 B01 = {f['log10_bf01']:.4g}" if f["log10_bf01"] is not None
+          else f"log10 B01 undefined ({f['log10_bf01_reason']})")
+    t.add_row(f"{f['name']}: model comparison", f"{bf}; κ = {100 * f['kappa']:.2f} %", f["decision_mc"])
+    for w in f.get("families") or []:
+        t.add_row(f"  family {w['family']}", f"log evidence {w['log_evidence']:.6g}, weight "
+                  f"{w['weight']:.3g}, P(H0 | d) = {w['p_h0']:.3g}", "")
     pe, mc, ppc = out["parameter_estimation"], out["model_comparison"], out["ppc"]
-    t = Table(title=f"{out['family']}, ε = {out['eps']:g}, n = {out['data']['n']}")
-    t.add_column("test")
-    t.add_column("result")
-    t.add_column("decision")
-    lo, hi = pe["hdi"]
-    t.add_row("parameter estimation", f"{pe['hdi_prob']:.0%} HDI [{lo:.4g}, {hi:.4g}], "
-              f"P(θ ≤ ε | y) = {pe['p_h0']:.4g} ({pe['method']})", pe["decision"])
-    bf = mc["bf01_bound"] or (f"B01 = {mc['bf01']:.4g}" if mc["bf01"] is not None else "")
-    err = mc["log10_bf01_error"]
-    err_s = f" ± {err:.2g}" if err is not None else ""
-    t.add_row("model comparison", f"log10 B01 = {mc['log10_bf01']:.4g}{err_s} {bf}; κ = "
-              f"{100 * mc['confidence']:.2f} %; {mc['category']} ({mc['method']})", mc["decision"])
-    pv = ", ".join(f"{k} {v:.2f}" for k, v in ppc["p_values"].items())
-    t.add_row("posterior predictive", f"p-values: {pv}", "biased" if ppc["biased"] else "ok")
+    if pe is not None:
+        plo, phi = pe["hdi"]
+        t.add_row(f"thesis θ_l ({pe['family']}): parameter estimation", f"{pe['hdi_prob']:.0%} HDI "
+                  f"[{plo:.4g}, {phi:.4g}], P(θ ≤ ε | d) = {pe['p_h0']:.4g} ({pe['method']})",
+                  pe["decision"])
+        bf = mc["bf01_bound"] or (f"B01 = {mc['bf01']:.4g}" if mc["bf01"] is not None else "")
+        err = mc["log10_bf01_error"]
+        err_s = f" ± {err:.2g}" if err is not None else ""
+        t.add_row(f"thesis θ_l ({mc['family']}): model comparison",
+                  f"log10 B01 = {mc['log10_bf01']:.4g}{err_s} {bf}; κ = {100 * mc['confidence']:.2f} %; "
+                  f"{mc['category']} ({mc['method']})", mc["decision"])
+        pv = ", ".join(f"{k} {v:.2f}" for k, v in ppc["p_values"].items() if v is not None)
+        t.add_row("posterior predictive", f"p-values: {pv}", "biased" if ppc["biased"] else "ok")
     return t
 
 
 @command("test")
 def test(
     data: Annotated[Path, typer.Argument(help="CSV file with a header line.")],
-    family: Annotated[str, typer.Option("--family", help="Likelihood family (scipy.stats name, e.g. beta).")],
-    eps: Annotated[float, typer.Option("--eps", help="Upper limit ε of the ROPE [0, ε] (Table 5.4).")],
+    family: Annotated[str, typer.Option(
+        "--family", help="Likelihood family (scipy.stats name, e.g. beta), auto (averaged over the "
+        "best-ranked families) or none (family-free).")],
+    eps: Annotated[float, typer.Option("--eps", help="The limit ε of d (Table 5.4).")],
     column: Column = "d",
+    functional: Annotated[str, typer.Option(
+        "--functional", help="location (θ_l of the family, the thesis), mean, median, quantile:Q or "
+        "coverage (H0: P(d <= eps) >= --coverage).")] = "location",
+    coverage: Annotated[float | None, typer.Option(
+        "--coverage", help="c of --functional coverage (default 0.95).")] = None,
+    priors: Priors = None,
     mc_method: McMethod = None,
     method: Annotated[str | None, typer.Option(
         "--method", hidden=True, callback=checked_by(check_mc_method), help="Old name of --mc-method."
@@ -66,22 +143,32 @@ def test(
     seed: Seed = None,
     json_out: Annotated[Path | None, json_file("Write the results as JSON here.")] = None,
 ) -> None:
-    """Bayesian interval hypothesis tests of H0: θ_l ≤ ε for the data in one CSV column."""
+    """Bayesian hypothesis tests on one CSV column: the functional's, and the thesis's on θ_l."""
     from bayesval.likelihood.data import read_column
 
     if method is not None and mc_method is not None and method != mc_method:
         raise ParameterError("--method", method, f"is the old name of --mc-method, given as {mc_method!r}; "
-                             "give one of them", "command line")
+                             "give one of them", SOURCE)
+    if priors not in (None, "default", "thesis"):
+        raise ParameterError("--priors", priors, "must be default or thesis (Eq. 5.2, 5.3)", SOURCE)
+    if coverage is not None and not 0.0 < coverage < 1.0:
+        raise ParameterError("--coverage", coverage, "must lie in (0, 1)", SOURCE)
     y = read_column(data, column)
-    out = run_tests(y, family, eps, mc_method or method or "default", prior_h0, threshold, seed,
-                    source=f"{data}:{column}")
+    out = run_tests(np.asarray(y, dtype=float), family, eps, mc_method or method or "default", prior_h0,
+                    threshold, seed, source=f"{data}:{column}", functional=functional, coverage=coverage,
+                    priors=priors or "default")
     if json_out is not None:
         json_out.write_text(json.dumps(out, indent=2))
     console = stdout_console()
     console.print(_table(out))
+    for note in out["functional"]["notes"]:
+        console.print(f"[dim]note ({escape(out['functional']['name'])}):[/dim] {escape(str(note))}")
     for section in ("parameter_estimation", "model_comparison"):
-        for w in out[section]["warnings"]:
-            console.print(f"[yellow]warning ({section.replace('_', ' ')}):[/yellow] {escape(str(w))}")
-    console.print(out["ppc"]["note"], markup=False, highlight=False)
+        for w in (out[section] or {}).get("warnings", []):
+            console.print(f"[yellow]warning (thesis {section.replace('_', ' ')}):[/yellow] {escape(str(w))}")
+    if out.get("thesis_reason"):
+        console.print(out["thesis_reason"], markup=False, highlight=False)
+    elif out["ppc"] is not None:
+        console.print(out["ppc"]["note"], markup=False, highlight=False)
     if json_out is not None:
         console.print(f"wrote {json_out}", markup=False, highlight=False)
