@@ -69,7 +69,8 @@ def test_a_perfect_model_passes_for_every_eps(tmp_path, eps):
     assert f["log10_bf01"] is None and "constant" in f["log10_bf01_reason"]
 
 
-OUTSIDE = [([-0.01] + [0.02] * 30, "beta"), ([0.5, 1.2] + [0.02] * 30, "beta"), ([-0.5] + [0.02] * 30, "gamma")]
+OUTSIDE = [([-0.01] + [0.02] * 30, "beta"), ([0.5, 1.2] + [0.02] * 30, "beta"),
+           ([-0.5] + [0.02] * 30, "gamma")]
 
 
 @pytest.mark.parametrize("values, family", OUTSIDE)
