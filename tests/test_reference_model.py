@@ -43,8 +43,8 @@ def turn_run(model) -> object:
 def test_satisfies_the_protocol_and_the_output_schema(model, turn_run):
     assert isinstance(model, protocol.ReferenceModel)
     assert "payload_fraction" in model.uncertain and len(model.uncertain) >= 3
-    for name in (*VARIABLES, "m_add1", "m_add2", "roll1", "roll2", "ltr1", "ltr2", "failed",
-                 "failure_reason"):
+    for name in (*VARIABLES, "m_add1", "m_add2", "roll1", "roll2", "ltr_steer", "ltr_drive", "ltr_tridem",
+                 "failed", "failure_reason", "validity", "validity_time", "validity_reason"):
         assert name in turn_run, name
     assert turn_run["yaw_rate1"].dims == ("sample", "time")
     assert turn_run["m_add1"].dims == ("sample",)
@@ -101,7 +101,7 @@ def test_payload_moves_load_onto_the_tractor(turn_run):
 def test_zero_steer_drives_a_straight_line(model):
     run = model.simulate({"payload_fraction": PAYLOADS}, Manoeuvre(duration=5.0))
     for v in ("yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation", "y_front_axle", "y_rear_axle",
-              "roll1", "roll2", "ltr1", "vy1"):
+              "roll1", "roll2", "ltr_steer", "ltr_drive", "ltr_tridem", "vy1"):
         assert np.all(run[v].values == 0.0), v
     x = run["x_front_axle"].values
     assert np.all(np.diff(x, axis=1) > 0)
@@ -112,7 +112,7 @@ def test_zero_steer_drives_a_straight_line(model):
 def test_mirror_symmetry(model, turn_run):
     mirrored = model.simulate({"payload_fraction": PAYLOADS}, NinetyDegreeTurn(amplitude=-0.07))
     for v in ("steer", "yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation", "y_front_axle",
-              "y_rear_axle", "vy1", "roll1", "roll2", "ltr1", "ltr2"):
+              "y_rear_axle", "vy1", "roll1", "roll2", "ltr_steer", "ltr_drive", "ltr_tridem"):
         scale = np.abs(turn_run[v].values).max()
         np.testing.assert_allclose(mirrored[v].values, -turn_run[v].values, atol=1e-10 * scale, err_msg=v)
     for v in ("vx1", "x_front_axle", "x_rear_axle", "fz_11"):
@@ -123,7 +123,8 @@ def test_left_turn_rolls_outward_and_transfers_load_to_the_right(turn_run):
     i = int(np.argmax(turn_run["ay1"].values[0]))
     assert turn_run["ay1"].values[0, i] > 0
     assert np.all(turn_run["roll1"].values[:, i] > 0) and np.all(turn_run["roll2"].values[:, i] > 0)
-    assert np.all(turn_run["ltr2"].values[:, i] > 0)
+    for group in ("steer", "drive", "tridem"):
+        assert np.all(turn_run[f"ltr_{group}"].values[:, i] > 0), group
     # a higher, heavier payload rolls the semitrailer further
     assert np.all(np.diff(np.abs(turn_run["roll2"].values).max(1)) > 0)
     assert np.all(np.isnan(turn_run["wheel_lift_time"].values))

@@ -6,10 +6,13 @@ Layout::
     # model: abstract
     # manoeuvre: {"type": "NinetyDegreeTurn", "amplitude": 0.07, ...}
     # failure: 1 state became non-finite at t = 3.2 s        (one line per failed sample)
-    [sample,]t,steer,vx1,yaw_rate1,...,fz_23[,m_add1,m_add2]
+    # validity: 0 1 3.49 wheel lift: |LTR| = 1 on ... at t = 3.49 s   (sample, flags, time, reason)
+    [sample,]t,steer,vx1,yaw_rate1,...,fz_23[,roll1,...,ltr_tridem][,m_add1,m_add2]
     0,0.0,...
 
-Columns: ``t`` [s] and every variable of :data:`bayesval.vehicles.outputs.VARIABLES` (units there);
+Columns: ``t`` [s], every variable of :data:`bayesval.vehicles.outputs.VARIABLES` and those of
+:data:`~bayesval.vehicles.outputs.OPTIONAL_VARIABLES` the run has (units there); one ``validity`` line
+per sample outside the reference model's validity envelope (:mod:`bayesval.vehicles.reference.validity`);
 ``m_add1``, ``m_add2`` [kg] (constant per sample) when the run has them, so that a reference run can
 drive the abstract model (``--inputs-from``); a ``sample`` column only when the run has several
 samples. The ``manoeuvre`` comment lets ``bayesval metrics`` find the plateau of M_f; CSVs written by
@@ -28,7 +31,7 @@ import xarray as xr
 
 from bayesval import manoeuvres as mn
 from bayesval.errors import ParameterError
-from bayesval.vehicles.outputs import VARIABLES, make_dataset
+from bayesval.vehicles.outputs import OPTIONAL_VARIABLES, VARIABLES, make_dataset
 
 SAMPLE_VARS = ("m_add1", "m_add2")
 _MANOEUVRE_TYPES = {cls.__name__: cls for cls in (mn.Manoeuvre, mn.NinetyDegreeTurn, mn.ConstantSteer,
@@ -55,8 +58,9 @@ def write_run_csv(run: xr.Dataset, path: str | Path, manoeuvre: mn.Manoeuvre | N
     """Write a (sample, time) run Dataset to ``path`` (see the module docstring for the layout)."""
     n, n_t = run.sizes["sample"], run.sizes["time"]
     t = run["time"].values
-    cols: list[str] = ["t", *VARIABLES]
-    blocks = [np.broadcast_to(t, (n, n_t))] + [np.broadcast_to(run[v].values, (n, n_t)) for v in VARIABLES]
+    series = [*VARIABLES, *(v for v in OPTIONAL_VARIABLES if v in run)]
+    cols: list[str] = ["t", *series]
+    blocks = [np.broadcast_to(t, (n, n_t))] + [np.broadcast_to(run[v].values, (n, n_t)) for v in series]
     for v in SAMPLE_VARS:
         if v in run:
             cols.append(v)
@@ -71,6 +75,10 @@ def write_run_csv(run: xr.Dataset, path: str | Path, manoeuvre: mn.Manoeuvre | N
     if "failed" in run:
         for i in np.flatnonzero(run["failed"].values):
             header.append(f"failure: {i} {run['failure_reason'].values[i]}")
+    if "validity" in run:
+        for i in np.flatnonzero(run["validity"].values):
+            header.append(f"validity: {i} {int(run['validity'].values[i])} "
+                          f"{run['validity_time'].values[i]:.10g} {run['validity_reason'].values[i]}")
     fmt = ["%d" if c == "sample" else "%.10g" for c in cols]
     with open(path, "w", encoding="utf-8") as fh:
         fh.write("".join(f"# {line}\n" for line in header))
@@ -101,6 +109,7 @@ def read_run_csv(path: str | Path) -> tuple[xr.Dataset, mn.Manoeuvre]:
         raise ParameterError("RUN.csv", source, f"cannot read the file ({exc.strerror})", source) from None
     meta = {}
     failures: dict[int, str] = {}
+    validity: dict[int, tuple[int, float, str]] = {}
     body_start = 0
     for k, line in enumerate(lines):
         if not line.startswith("#"):
@@ -110,6 +119,9 @@ def read_run_csv(path: str | Path) -> tuple[xr.Dataset, mn.Manoeuvre]:
         if key == "failure":
             idx, _, reason = value.strip().partition(" ")
             failures[int(idx)] = reason
+        elif key == "validity":
+            idx, flags, when, reason = value.strip().split(" ", 3)
+            validity[int(idx)] = (int(flags), float(when), reason)
         elif value:
             meta[key.strip()] = value.strip()
     if body_start >= len(lines):
@@ -138,9 +150,19 @@ def read_run_csv(path: str | Path) -> tuple[xr.Dataset, mn.Manoeuvre]:
     failed[list(failures)] = True
     run = make_dataset(t, data, model=meta.get("model", ""), attrs={"source": source}, failed=failed,
                        failure_reason=[failures.get(i, "") for i in range(n)])
+    for v in OPTIONAL_VARIABLES:
+        if v in col:
+            run[v] = (("sample", "time"), col[v].reshape(n, n_t), dict(zip(("units", "long_name"),
+                                                                         OPTIONAL_VARIABLES[v], strict=True)))
     for v in SAMPLE_VARS:
         if v in col:
             run[v] = ("sample", col[v].reshape(n, n_t)[:, 0], {"units": "kg"})
+    if validity:
+        from bayesval.vehicles.reference.validity import Validity
+
+        fields = [validity.get(i, (0, np.nan, "")) for i in range(n)]
+        run.update(Validity(np.array([f[0] for f in fields]), np.array([f[1] for f in fields]),
+                            [f[2] for f in fields]).variables())
     if "manoeuvre" in meta:
         manoeuvre = manoeuvre_from_json(meta["manoeuvre"], source)
     else:

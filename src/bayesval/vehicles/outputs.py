@@ -1,7 +1,8 @@
 """The common output schema of every vehicle simulation: an ``xarray.Dataset`` with dims
 (sample, time), SI units in each variable's ``attrs["units"]``.
 
-Both models write at least the variables below (the ``bayesval simulate`` CSV columns). Positions are
+Both models write at least the variables below (the ``bayesval simulate`` CSV columns), and may add
+those of :data:`OPTIONAL_VARIABLES` (the CSV then carries them too). Positions are
 in the ground frame (x forward at t = 0, y to the left); yaw rates and articulation are positive
 counter-clockwise; ``ay*`` is the lateral acceleration of the unit's CoG in the unit frame.
 """
@@ -32,6 +33,19 @@ VARIABLES: dict[str, tuple[str, str]] = {
     **{f"fz_{a}": ("N", f"normal force on axle {a} (sum of its wheels)") for a in AXLES},
 }
 
+#: axle groups of the lateral load-transfer ratios: steer (11), drive (12), tridem (21–23)
+AXLE_GROUPS = ("steer", "drive", "tridem")
+
+#: name -> (units, long name) of time series a model may add (the reference's lateral speed, roll and
+#: load transfer); a run CSV carries those its run has
+OPTIONAL_VARIABLES: dict[str, tuple[str, str]] = {
+    "vy1": ("m/s", "tractor lateral speed at O1 (tractor frame)"),
+    "roll1": ("rad", "tractor sprung-mass roll angle (positive: leaning right)"),
+    "roll2": ("rad", "semitrailer sprung-mass roll angle (positive: leaning right)"),
+    **{f"ltr_{g}": ("1", f"{g} axle group lateral load-transfer ratio sum(Fz_right - Fz_left) / sum(Fz)")
+       for g in AXLE_GROUPS},
+}
+
 
 def make_dataset(t: np.ndarray, data: dict[str, np.ndarray], *, model: str,
                  extra_units: dict[str, tuple[str, str]] | None = None,
@@ -42,7 +56,7 @@ def make_dataset(t: np.ndarray, data: dict[str, np.ndarray], *, model: str,
     ``failed`` (bool, per sample) and ``failure_reason`` (str, per sample, "" when fine) mark
     samples whose integration diverged; their time series are NaN after the failure.
     """
-    meta = {**VARIABLES, **(extra_units or {})}
+    meta = {**VARIABLES, **OPTIONAL_VARIABLES, **(extra_units or {})}
     n = next(iter(data.values())).shape[0]
     ds = xr.Dataset(
         {k: (("sample", "time"), np.asarray(v, dtype=float),

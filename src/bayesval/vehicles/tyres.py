@@ -232,6 +232,49 @@ def mf_force_nb(alpha: float, fz: float, inv_fz0: float, c: float, pdy1: float, 
     return d * sin_nb(arg)
 
 
+@njit(cache=True, fastmath=True, error_model="numpy")
+def slope_ratio_nb(alpha: float, fz: float, tp: np.ndarray, lky: float, lmu: float) -> float:
+    """Local slope of the force curve over the cornering stiffness, (∂Fy/∂α) / Ky(Fz) [-], of one tyre
+    at slip ``alpha`` (tan of the slip angle) and load ``fz`` [N]: 1 at zero slip, 0 at a peak.
+
+    From the Magic Formula (module docstring) with w = B α and z = w − E (w − atan w):
+    ∂Fy/∂α = D C B cos(C atan z) ((1 − E) + E / (1 + w²)) / (1 + z²) and Ky = D C B, so the ratio
+    is cos(C atan z) ((1 − E) + E / (1 + w²)) / (1 + z²). A wheel without load gives no force: 0.
+    """
+    if fz <= 0.0:
+        return 0.0
+    fz0 = tp[FZ0]
+    dfz = (fz - fz0) / fz0
+    c = tp[PCY1]
+    d = (tp[PDY1] + tp[PDY2] * dfz) * lmu * fz
+    e = min(tp[PEY1] + tp[PEY2] * dfz, 1.0)
+    w = cornering_stiffness_nb(fz, tp, lky) / (c * d) * alpha
+    z = w - e * (w - atan_nb(w))
+    return cos_nb(c * atan_nb(z)) * ((1.0 - e) + e / (1.0 + w * w)) / (1.0 + z * z)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def saturated_nb(alpha: float, fz: float, tp: np.ndarray, lky: float, lmu: float, kappa: float) -> bool:
+    """:func:`slope_ratio_nb` ≤ ``kappa``: the tyre is saturated (a wheel without load counts).
+
+    Where the force curve has no peak (C ≤ 1) a bound settles most calls without the arctangents:
+    cos(C atan z) ≥ cos(C π/2), (1 − E) + E/(1 + w²) ≥ min(1, 1 − E) and |z| ≤ max(1, 1 − E) |w|
+    (for E ≤ 1), so the ratio exceeds cos(C π/2) min(1, 1 − E) / (1 + max(1, 1 − E)² w²).
+    """
+    if fz <= 0.0:
+        return True
+    c = tp[PCY1]
+    if c <= 1.0:
+        fz0 = tp[FZ0]
+        dfz = (fz - fz0) / fz0
+        e = min(tp[PEY1] + tp[PEY2] * dfz, 1.0)
+        d = (tp[PDY1] + tp[PDY2] * dfz) * lmu * fz
+        zh = max(1.0, 1.0 - e) * cornering_stiffness_nb(fz, tp, lky) / (c * d) * abs(alpha)
+        if cos_nb(0.5 * math.pi * c) * min(1.0, 1.0 - e) > kappa * (1.0 + zh * zh):
+            return False
+    return slope_ratio_nb(alpha, fz, tp, lky, lmu) <= kappa
+
+
 @njit(cache=True, fastmath=True, error_model="numpy", inline="always")
 def lateral_force_nb(alpha: float, fz: float, tp: np.ndarray, lky: float, lmu: float) -> float:
     """Lateral force Fy [N] of one tyre at slip ``alpha`` (tan of the slip angle) and load ``fz`` [N]."""
@@ -247,6 +290,18 @@ def lateral_force(alpha, fz, tyre: MagicFormulaLateral | None = None, *, lky: fl
     out = np.empty(a.shape)
     for idx in np.ndindex(a.shape):
         out[idx] = lateral_force_nb(a[idx], f[idx], tp, lky, lmu)
+    return out
+
+
+def slope_ratio(alpha, fz, tyre: MagicFormulaLateral | None = None, *, lky: float = 1.0,
+                lmu: float = 1.0) -> np.ndarray:
+    """Vectorised (∂Fy/∂α) / Ky [-] at slip angles ``alpha`` [rad] and loads ``fz`` [N]
+    (:func:`slope_ratio_nb`)."""
+    tp = (tyre or MagicFormulaLateral()).packed()
+    a, f = np.broadcast_arrays(np.asarray(alpha, float), np.asarray(fz, float))
+    out = np.empty(a.shape)
+    for idx in np.ndindex(a.shape):
+        out[idx] = slope_ratio_nb(a[idx], f[idx], tp, lky, lmu)
     return out
 
 

@@ -23,6 +23,13 @@ from bayesval.vehicles.reference.layout import (
     A_N,
     A_X,
     AB,
+    AUX_LIFT,
+    AUX_LTR_DRIVE,
+    AUX_LTR_STEER,
+    AUX_LTR_TRIDEM,
+    EV_SATURATED1,
+    EV_SATURATED2,
+    EV_WHEEL_LIFT,
     G_C5,
     G_DRAG,
     G_FR,
@@ -48,6 +55,7 @@ from bayesval.vehicles.reference.layout import (
     IV1,
     IX,
     IY,
+    N_AUX,
     NA,
     NU,
     ROLLED_OVER,
@@ -61,7 +69,21 @@ from bayesval.vehicles.reference.layout import (
     U_S,
     UB,
 )
-from bayesval.vehicles.tyres import FZ0, PCY1, PDY1, PDY2, PEY1, PEY2, PKY1, PKY2, cos_nb, mf_force_nb, sin_nb
+from bayesval.vehicles.reference.validity import SATURATION_SLOPE
+from bayesval.vehicles.tyres import (
+    FZ0,
+    PCY1,
+    PDY1,
+    PDY2,
+    PEY1,
+    PEY2,
+    PKY1,
+    PKY2,
+    cos_nb,
+    mf_force_nb,
+    saturated_nb,
+    sin_nb,
+)
 
 VX_MIN = 0.1  # [m/s] floor of |V_cx| in the slip definition (the model is not for standstill)
 
@@ -85,8 +107,9 @@ def rhs_nb(x, delta, vref, P, tp, flags, dx, aux):
 
     ``P`` is one sample's parameter row, ``tp`` the packed tyre coefficients, ``flags`` the
     reduction switches (rigid_roll, linear_tyres, small_angle_slip). ``aux`` receives
-    (ay1, ay2, ltr1, ltr2, wheel_lift) at this state. (Allocates its scratch; the batched
-    integrator calls :func:`rhs_work_nb` with a scratch it reuses.)
+    (ay1, ay2, ltr_steer, ltr_drive, ltr_tridem, wheel_lift) at this state (layout ``AUX_*``).
+    (Allocates its scratch; the batched integrator calls :func:`rhs_work_nb` with a scratch it
+    reuses.)
     """
     rhs_work_nb(x, delta, vref, P, tp, flags, dx, aux, np.empty(N_WORK))
 
@@ -148,8 +171,9 @@ def rhs_work_nb(x, delta, vref, P, tp, flags, dx, aux, work):
     fx2 = 0.0
     fy2 = 0.0
     mz2 = 0.0
-    dfz1 = 0.0
-    dfz2 = 0.0
+    dfz_steer = 0.0   # sums of Fz_right - Fz_left per axle group
+    dfz_drive = 0.0
+    dfz_tridem = 0.0
     lift = 0.0
     # pass 1: slips (lagged), lateral load transfer and wheel loads per axle
     for j in range(5):
@@ -218,10 +242,12 @@ def rhs_work_nb(x, delta, vref, P, tp, flags, dx, aux, work):
         work[W_NSIDE + wl + 1] = n_side
         work[W_FZ + wl] = fzl
         work[W_FZ + wl + 1] = fzr
-        if j < 2:
-            dfz1 += 2.0 * dfz
+        if j == 0:
+            dfz_steer = 2.0 * dfz
+        elif j == 1:
+            dfz_drive = 2.0 * dfz
         else:
-            dfz2 += 2.0 * dfz
+            dfz_tridem += 2.0 * dfz
     # pass 2: the lateral force of every wheel position (independent of each other)
     if linear:
         for w in range(10):
@@ -331,9 +357,10 @@ def rhs_work_nb(x, delta, vref, P, tp, flags, dx, aux, work):
     dx[IPH2] = dph2
     aux[0] = dv1 + u1 * r1
     aux[1] = dv2 + u2 * r2
-    aux[2] = dfz1 / (P[AB + A_FZ] + P[AB + NA + A_FZ])
-    aux[3] = dfz2 / (P[AB + 2 * NA + A_FZ] + P[AB + 3 * NA + A_FZ] + P[AB + 4 * NA + A_FZ])
-    aux[4] = lift
+    aux[AUX_LTR_STEER] = dfz_steer / P[AB + A_FZ]
+    aux[AUX_LTR_DRIVE] = dfz_drive / P[AB + NA + A_FZ]
+    aux[AUX_LTR_TRIDEM] = dfz_tridem / (P[AB + 2 * NA + A_FZ] + P[AB + 3 * NA + A_FZ] + P[AB + 4 * NA + A_FZ])
+    aux[AUX_LIFT] = lift
 
 
 @njit(cache=True, error_model="numpy")
@@ -361,27 +388,46 @@ def _write(out, i, k, x, delta, aux, geo):
     out[11, i, k] = x[IV1]
     out[12, i, k] = x[IPH1]
     out[13, i, k] = x[IPH2]
-    out[14, i, k] = aux[2]
-    out[15, i, k] = aux[3]
+    out[14, i, k] = aux[AUX_LTR_STEER]
+    out[15, i, k] = aux[AUX_LTR_DRIVE]
+    out[16, i, k] = aux[AUX_LTR_TRIDEM]
 
 
 @njit(cache=True, error_model="numpy")
-def _stage_rhs(x, j, dx, aux, p, steer, vref, tp, flags, work, out, i, geo, lift_step):
+def _stage_rhs(x, j, dx, aux, p, steer, vref, tp, flags, work, out, i, geo, events):
     """:func:`rhs_work_nb` at stage-grid index ``j`` for the RK4 driver (arguments after ``aux`` as
     in :func:`simulate_batch_nb`, for sample ``i``; ``work`` is its scratch)."""
     rhs_work_nb(x, steer[j], vref, p, tp, flags, dx, aux, work)
 
 
 @njit(cache=True, error_model="numpy")
-def _observe(k, x, aux, p, steer, vref, tp, flags, work, out, i, geo, lift_step):
-    """Outputs at grid point ``k``, and the first grid point at which a wheel lifts."""
-    _write(out, i, k, x, steer[2 * k], aux, geo)
-    if aux[4] > 0.0 and lift_step[i] < 0:
-        lift_step[i] = k
+def _saturated(work, p, tp, w0, w1):
+    """Every wheel position ``w0`` … ``w1 − 1`` saturated: (∂Fy/∂α)/Ky ≤ SATURATION_SLOPE at the
+    slips and tyre loads in ``work`` (a lifted wheel counts; stops at the first one that is not)."""
+    lmu = p[GB + G_LMU]
+    for w in range(w0, w1):
+        if not saturated_nb(work[W_ALPHA + w], work[W_FZT + w], tp, p[AB + (w // 2) * NA + A_LKY], lmu,
+                            SATURATION_SLOPE):
+            return False
+    return True
 
 
 @njit(cache=True, error_model="numpy")
-def _check(x, p, steer, vref, tp, flags, work, out, i, geo, lift_step):
+def _observe(k, x, aux, p, steer, vref, tp, flags, work, out, i, geo, events):
+    """Outputs at grid point ``k`` (``aux`` and ``work`` hold the right-hand side at this state), and
+    the first grid points at which a wheel lifts and at which every tyre of a unit is saturated."""
+    _write(out, i, k, x, steer[2 * k], aux, geo)
+    if aux[AUX_LIFT] > 0.0 and events[i, EV_WHEEL_LIFT] < 0:
+        events[i, EV_WHEEL_LIFT] = k
+    if flags[1] == 0:   # linear tyres never saturate
+        if events[i, EV_SATURATED1] < 0 and _saturated(work, p, tp, 0, 4):
+            events[i, EV_SATURATED1] = k
+        if events[i, EV_SATURATED2] < 0 and _saturated(work, p, tp, 4, 10):
+            events[i, EV_SATURATED2] = k
+
+
+@njit(cache=True, error_model="numpy")
+def _check(x, p, steer, vref, tp, flags, work, out, i, geo, events):
     """Roll-over: |roll angle| of either unit beyond ``roll_limit``."""
     roll_limit = p[GB + G_ROLL_LIMIT]
     return ROLLED_OVER if abs(x[IPH1]) > roll_limit or abs(x[IPH2]) > roll_limit else 0
@@ -391,25 +437,25 @@ _rk4 = make_rk4(_stage_rhs, _observe, _check)
 
 
 @njit(cache=True, error_model="numpy")
-def _integrate_one(i, x0, p, steer_half, dt, vref, tp, flags, geo, out, lift_step):
+def _integrate_one(i, x0, p, steer_half, dt, vref, tp, flags, geo, out, events):
     """RK4 for sample ``i`` from ``x0``; returns the failure code and the first grid point not
     reached. The state and scratch are allocated here, not in the ``prange`` body,
     out of which numba hoists allocations to reuse them across iterations (its parallel diagnostics
     list them)."""
-    return _rk4(x0.copy(), dt, out.shape[2], np.empty(5), p, steer_half, vref, tp, flags, np.empty(N_WORK),
-                out, i, geo, lift_step)
+    return _rk4(x0.copy(), dt, out.shape[2], np.empty(N_AUX), p, steer_half, vref, tp, flags,
+                np.empty(N_WORK), out, i, geo, events)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def simulate_batch_nb(P, x0, steer_half, dt, vref, tp, flags, geo, out, fail_code, fail_step, lift_step):
+def simulate_batch_nb(P, x0, steer_half, dt, vref, tp, flags, geo, out, fail_code, fail_step, events):
     """RK4 (:func:`bayesval.vehicles.integration.make_rk4`) over all samples (``prange``);
-    ``steer_half`` holds delta on the stage grid t = 0, dt/2, dt, …; fail_code, fail_step and
-    lift_step (n,) receive the failure flags and the first grid point with a lifted wheel (-1: none)."""
+    ``steer_half`` holds delta on the stage grid t = 0, dt/2, dt, …; fail_code, fail_step (n,)
+    receive the failure flags, ``events`` (n, N_EVENTS) the first grid points of the layout's
+    ``EV_*`` events (-1: none; initialise it so)."""
     for i in prange(P.shape[0]):
         ii = np.int64(i)  # prange indices are unsigned; mixing with signed ints would give floats
-        code, step = _integrate_one(ii, x0[ii], P[ii], steer_half, dt, vref, tp, flags, geo, out, lift_step)
+        code, step = _integrate_one(ii, x0[ii], P[ii], steer_half, dt, vref, tp, flags, geo, out, events)
         if code != 0:
             fail_code[ii] = code
             fail_step[ii] = step
             out[:, ii, step:] = np.nan
-

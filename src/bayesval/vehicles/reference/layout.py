@@ -4,6 +4,7 @@ time-series outputs and failure codes (see :mod:`bayesval.vehicles.reference`)."
 from __future__ import annotations
 
 from bayesval.vehicles.integration import NONFINITE
+from bayesval.vehicles.outputs import OPTIONAL_VARIABLES
 
 N_STATE = 22
 # state indices
@@ -35,13 +36,16 @@ TIME_VARS: dict[str, tuple[str, str]] = {
     "y_front_axle": ("m", "tractor front-axle midpoint, ground y"),
     "x_rear_axle": ("m", "rearmost semitrailer-axle midpoint, ground x"),
     "y_rear_axle": ("m", "rearmost semitrailer-axle midpoint, ground y"),
-    "vy1": ("m/s", "tractor lateral speed at O1 (tractor frame)"),
-    "roll1": ("rad", "tractor sprung-mass roll angle (positive: leaning right)"),
-    "roll2": ("rad", "semitrailer sprung-mass roll angle (positive: leaning right)"),
-    "ltr1": ("1", "tractor lateral load-transfer ratio sum(Fz_right - Fz_left) / sum(Fz)"),
-    "ltr2": ("1", "semitrailer lateral load-transfer ratio sum(Fz_right - Fz_left) / sum(Fz)"),
+    **{k: OPTIONAL_VARIABLES[k] for k in ("vy1", "roll1", "roll2", "ltr_steer", "ltr_drive", "ltr_tridem")},
 }
 N_OUT = len(TIME_VARS)
+#: what the right-hand side derives at a state (its ``aux`` argument), in this order
+AUX_AY1, AUX_AY2, AUX_LTR_STEER, AUX_LTR_DRIVE, AUX_LTR_TRIDEM, AUX_LIFT = range(6)
+N_AUX = 6
+#: per-sample first grid points (-1: never) the kernel records: a wheel lifted (its load clamped at 0),
+#: every tyre of the tractor / of the semitrailer saturated (:mod:`bayesval.vehicles.reference.validity`)
+EV_WHEEL_LIFT, EV_SATURATED1, EV_SATURATED2 = range(3)
+N_EVENTS = 3
 ROLLED_OVER = 2  # failure code: |roll angle| beyond roll_limit
 FAIL_REASONS = {NONFINITE: "non-finite state (integration diverged)",
                 ROLLED_OVER: "rolled over: |roll angle| exceeded roll_limit"}

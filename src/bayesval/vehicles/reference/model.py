@@ -11,24 +11,31 @@ import xarray as xr
 from bayesval.errors import ParameterError
 from bayesval.manoeuvres import Manoeuvre
 from bayesval.vehicles.integration import steer_on_stage_grid
-from bayesval.vehicles.outputs import AXLES, DEFAULT_DT, make_dataset
+from bayesval.vehicles.outputs import AXLE_GROUPS, AXLES, DEFAULT_DT, make_dataset
 from bayesval.vehicles.params import G
 from bayesval.vehicles.reference.kernel import rhs_nb, simulate_batch_nb
 from bayesval.vehicles.reference.layout import (
     A_FZ,
     AB,
+    EV_SATURATED1,
+    EV_SATURATED2,
+    EV_WHEEL_LIFT,
     FAIL_REASONS,
     G_DRAG,
     G_KSPEED,
     G_MTOT,
     GB,
     IU1,
+    N_AUX,
+    N_EVENTS,
     N_OUT,
     N_STATE,
     NA,
+    ROLLED_OVER,
     TIME_VARS,
 )
 from bayesval.vehicles.reference.packing import parameter_rows
+from bayesval.vehicles.reference.validity import assess
 from bayesval.vehicles.reference_params import ReferenceParams
 
 
@@ -120,10 +127,11 @@ class ReferenceModel:
         out = np.empty((N_OUT, n, t.size))
         fail_code = np.zeros(n, np.int64)
         fail_step = np.full(n, -1, np.int64)
-        lift_step = np.full(n, -1, np.int64)
+        events = np.full((n, N_EVENTS), -1, np.int64)
         simulate_batch_nb(P, x0, steer_half, float(dt), float(manoeuvre.speed), self._tp, self._flags,
-                          self._geo, out, fail_code, fail_step, lift_step)
+                          self._geo, out, fail_code, fail_step, events)
         fail_time = fail_step * float(dt)
+        lift_step = events[:, EV_WHEEL_LIFT]
         lift_time = np.where(lift_step >= 0, lift_step * float(dt), np.nan)
         data = {name: out[k] for k, name in enumerate(TIME_VARS)}
         after_failure = np.isnan(out[0])
@@ -143,8 +151,12 @@ class ReferenceModel:
         # one update: assigning variables one by one re-aligns the Dataset every time
         ds.update({name: ("sample", np.asarray(values, float), {"units": units[name]})
                    for name, values in per_sample.items()})
+        validity = assess(t, {g: data[f"ltr_{g}"] for g in AXLE_GROUPS}, data["articulation"],
+                          np.where(fail_code == ROLLED_OVER, fail_step, -1),
+                          events[:, [EV_SATURATED1, EV_SATURATED2]], self.params.roll_limit)
         ds.update({"wheel_lift_time": ("sample", lift_time, {
-            "units": "s", "long_name": "first time a wheel lifted (load clamped at 0), NaN if never"})})
+            "units": "s", "long_name": "first time a wheel lifted (load clamped at 0), NaN if never"}),
+            **validity.variables()})
         return ds
 
     # ---------------------------------------------------------------------------- for solve_ivp
@@ -156,7 +168,7 @@ class ReferenceModel:
         x0 = self.initial_state(P, manoeuvre.speed)[0]
         vref = float(manoeuvre.speed)
         tp, flags = self._tp, self._flags
-        aux = np.empty(5)
+        aux = np.empty(N_AUX)
 
         def f(t: float, x: np.ndarray) -> np.ndarray:
             dx = np.empty(N_STATE)
