@@ -129,10 +129,13 @@ class DifferencesSpec(_Strict):
     """Guards of the relative difference d = |x_A − x_I| / |x_I| (Eq. 4.1): where
     |x_I| ≤ ``zero_tolerance`` the study either stops with an error naming metric and sample
     (``on_zero = "error"``) or falls back to the absolute difference |x_A − x_I|, flagged and counted
-    (``on_zero = "absolute"``)."""
+    (``on_zero = "absolute"``). Samples whose reference run left its model's validity envelope
+    (wheel lift, rollover, tyre saturation on every axle of a unit, jack-knife) are flagged and
+    excluded from d (``outside_validity = "exclude"``) or flagged and kept (``"keep"``)."""
 
     zero_tolerance: float = Field(default=1e-9, ge=0)
     on_zero: Literal["error", "absolute"] = "error"
+    outside_validity: Literal["exclude", "keep"] = "exclude"
 
 
 class TimeseriesSpec(_Strict):

@@ -7,7 +7,11 @@ Guards (nothing is clipped or dropped silently):
   sample, or, with ``on_zero="absolute"``, d = |x_A − x_I| flagged :data:`FLAG_ABSOLUTE`;
 - d > 1 (more than 100 %, outside the thesis's [0, 1], §4.2) is kept and flagged :data:`FLAG_ABOVE_ONE`;
 - a non-finite x_I or x_A (a diverged or failed run) gives d = NaN flagged :data:`FLAG_NONFINITE_REF` /
-  :data:`FLAG_NONFINITE_ABS`; such samples are *excluded* and counted (:func:`summarise`).
+  :data:`FLAG_NONFINITE_ABS`; such samples are *excluded* and counted (:func:`summarise`);
+- a reference run outside its model's validity envelope (wheel lift, rollover, tyre saturation on every
+  axle of a unit, jack-knife: :mod:`bayesval.vehicles.reference.validity`) keeps its d, flagged
+  :data:`FLAG_OUTSIDE_VALIDITY` and *excluded* (the default), or :data:`FLAG_OUTSIDE_VALIDITY_KEPT` and
+  kept where the study says ``[differences] outside_validity = "keep"`` (:func:`mark_outside_validity`).
 """
 
 from __future__ import annotations
@@ -24,13 +28,17 @@ FLAG_NONFINITE_REF = 1  #: x_I is NaN/inf (reference run failed or metric undefi
 FLAG_NONFINITE_ABS = 2  #: x_A is NaN/inf (abstract run failed or metric undefined) → excluded
 FLAG_ABOVE_ONE = 4  #: d > 1, kept
 FLAG_ABSOLUTE = 8  #: |x_I| ≈ 0, d is the absolute difference |x_A − x_I| (fallback), kept
-FLAG_EXCLUDED = FLAG_NONFINITE_REF | FLAG_NONFINITE_ABS
+FLAG_OUTSIDE_VALIDITY = 16  #: reference run outside its validity envelope → excluded
+FLAG_OUTSIDE_VALIDITY_KEPT = 32  #: reference run outside its validity envelope, kept by the study's option
+FLAG_EXCLUDED = FLAG_NONFINITE_REF | FLAG_NONFINITE_ABS | FLAG_OUTSIDE_VALIDITY
 
 FLAG_MEANINGS = {
     FLAG_NONFINITE_REF: "nonfinite_reference",
     FLAG_NONFINITE_ABS: "nonfinite_abstract",
     FLAG_ABOVE_ONE: "d_above_one",
     FLAG_ABSOLUTE: "absolute_fallback",
+    FLAG_OUTSIDE_VALIDITY: "outside_validity",
+    FLAG_OUTSIDE_VALIDITY_KEPT: "outside_validity_kept",
 }
 
 
@@ -87,9 +95,22 @@ def relative_difference(
     )
 
 
+def mark_outside_validity(flags: xr.DataArray, outside: np.ndarray, keep: bool = False) -> xr.DataArray:
+    """``flags`` with the samples whose reference run is ``outside`` (sample,) its validity envelope
+    marked: :data:`FLAG_OUTSIDE_VALIDITY` (excluded from d), or :data:`FLAG_OUTSIDE_VALIDITY_KEPT`
+    with ``keep``."""
+    bit = FLAG_OUTSIDE_VALIDITY_KEPT if keep else FLAG_OUTSIDE_VALIDITY
+    mark = xr.DataArray(np.where(np.asarray(outside, bool), bit, 0).astype(np.int8), dims="sample",
+                        coords={"sample": flags["sample"]} if "sample" in flags.coords else None)
+    out = (flags | mark).astype(np.int8).transpose(*flags.dims)
+    out.attrs = flags.attrs
+    return out
+
+
 def summarise(d: xr.DataArray, flags: xr.DataArray) -> xr.Dataset:
     """Per (test case, metric) summary of d over samples: mean, sd (ddof 1), min, max over the included
-    samples, with the counts ``n`` included, ``excluded`` (non-finite), ``above_one`` and ``absolute``."""
+    samples, with the counts ``n`` included, ``excluded`` (non-finite or outside the reference's
+    validity envelope), ``above_one``, ``absolute`` and ``outside_validity`` (excluded or kept)."""
     f = flags.values
     excluded = (f & FLAG_EXCLUDED) != 0
     dd = d.where(~excluded)
@@ -110,6 +131,7 @@ def summarise(d: xr.DataArray, flags: xr.DataArray) -> xr.Dataset:
         ("excluded", FLAG_EXCLUDED),
         ("above_one", FLAG_ABOVE_ONE),
         ("absolute", FLAG_ABSOLUTE),
+        ("outside_validity", FLAG_OUTSIDE_VALIDITY | FLAG_OUTSIDE_VALIDITY_KEPT),
     ):
         out[name] = (flags & bit).astype(bool).sum("sample")
     return out

@@ -3,7 +3,9 @@
 For a batch of samples of the uncertain parameters the reference model runs once; its speed profile,
 axle loads and added masses (:meth:`DriveInputs.from_run`) drive the abstract model of every test case;
 the metrics of both give x_I, x_A and d_x = |x_A − x_I| / |x_I| (Eq. 4.1) per sample, test case and
-metric. Uncertain parameters go to the model(s) that know them: names in the reference's
+metric; samples whose reference run left its model's validity envelope are flagged in d
+(:func:`~bayesval.campaign.differences.mark_outside_validity`). Uncertain parameters go to the model(s)
+that know them: names in the reference's
 ``uncertain`` set to the reference, names of :class:`AbstractParams` fields to the abstract model
 (both, for a name in both: "same values for both models", §4.2).
 """
@@ -16,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from bayesval.campaign.config import Study
-from bayesval.campaign.differences import relative_difference
+from bayesval.campaign.differences import mark_outside_validity, relative_difference
 from bayesval.campaign.plugins import reference_for
 from bayesval.campaign.sampling import draw_samples
 from bayesval.errors import ParameterError, SimulationError
@@ -34,6 +36,9 @@ RESERVED = frozenset(
         "failure_reason_reference",
         "failed_abstract",
         "failure_reason_abstract",
+        "validity_reference",
+        "validity_time_reference",
+        "validity_reason_reference",
         "m_add1",
         "m_add2",
     }
@@ -118,6 +123,23 @@ def _usable(inputs: DriveInputs) -> np.ndarray:
     )
 
 
+def _validity(ref_run: xr.Dataset, n: int) -> dict[str, tuple]:
+    """The reference run's validity per sample (``validity``, ``validity_time``, ``validity_reason``
+    with the bits of :mod:`bayesval.vehicles.reference.validity`), as the chunk's ``*_reference``
+    variables; a reference model without them counts as inside its envelope."""
+    if "validity" not in ref_run:
+        flags, attrs, time, reason = np.zeros(n, np.int8), {}, np.full(n, np.nan), np.full(n, "", dtype=str)
+    else:
+        flags, attrs = np.asarray(ref_run["validity"].values, np.int8), ref_run["validity"].attrs
+        time = np.asarray(ref_run["validity_time"].values, float)
+        reason = np.asarray(ref_run["validity_reason"].values, object).astype(str)
+    return {
+        "validity_reference": ("sample", flags, attrs),
+        "validity_time_reference": ("sample", time, {"units": "s"}),
+        "validity_reason_reference": ("sample", reason),
+    }
+
+
 def simulate_batch(
     study: Study, samples: dict[str, np.ndarray], labels: np.ndarray, keep: np.ndarray | None = None
 ) -> ChunkResult:
@@ -189,9 +211,13 @@ def simulate_batch(
         .transpose("sample", "test_case", "metric")
     )
     x_a.attrs["long_name"] = "metrics of the abstract model, per test case"
+    diff_spec = study.spec.differences
     d, flags = relative_difference(
-        x_a, x_i, zero_tolerance=study.spec.differences.zero_tolerance, on_zero=study.spec.differences.on_zero
+        x_a, x_i, zero_tolerance=diff_spec.zero_tolerance, on_zero=diff_spec.on_zero
     )
+    validity = _validity(ref_run, n)
+    flags = mark_outside_validity(flags, validity["validity_reference"][1] != 0,
+                                  keep=diff_spec.outside_validity == "keep")
 
     ds = xr.Dataset({"x_I": x_i, "x_A": x_a, "d": d, "flags": flags})
     for name, values in samples.items():
@@ -201,6 +227,7 @@ def simulate_batch(
         "sample",
         np.asarray(ref_run["failure_reason"].values, object).astype(str),
     )
+    ds.update(validity)
     ds["failed_abstract"] = (("sample", "test_case"), np.stack(failed_a, axis=1))
     ds["failure_reason_abstract"] = (("sample", "test_case"), np.stack(reason_a, axis=1))
     for k in ("m_add1", "m_add2"):

@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 import xarray as xr
+from rich.markup import escape
 from rich.table import Table
 
 from bayesval.cli._app import command, stdout_console
@@ -14,9 +16,33 @@ from bayesval.cli.options import Resume, Samples, Scheduler, ShowProgress, Worke
 from bayesval.progress import reporting
 
 
+def validity_table(ds: xr.Dataset) -> Table:
+    """Samples whose reference run left its model's validity envelope, per condition, with the first
+    time any of them met it, and whether the study excludes them from d or keeps them."""
+    from bayesval.campaign.differences import FLAG_OUTSIDE_VALIDITY, FLAG_OUTSIDE_VALIDITY_KEPT
+    from bayesval.vehicles.reference.validity import CONDITIONS, counts
+
+    flags = np.asarray(ds["validity_reference"].values).astype(np.int64)
+    time = np.asarray(ds["validity_time_reference"].values, float)
+    d_flags = np.asarray(ds["flags"].values).astype(np.int64)
+    treatment = ("kept in d" if (d_flags & FLAG_OUTSIDE_VALIDITY_KEPT).any() else
+                 "excluded from d" if (d_flags & FLAG_OUTSIDE_VALIDITY).any() else "none met")
+    t = Table(title=f"{ds.attrs.get('study_name', 'campaign')} — reference runs outside the model's "
+                    f"validity envelope ({treatment})", title_justify="left")
+    for col in ("condition", "samples", escape("first t [s]")):
+        t.add_column(col, justify="left" if col == "condition" else "right", no_wrap=True)
+    for (bit, _), (words, n) in zip(CONDITIONS.items(), counts(flags).items(), strict=True):
+        first = time[(flags & bit) != 0]
+        t.add_row(words, str(n), f"{np.nanmin(first):.3g}" if first.size else "–")
+    t.add_row("any", str(int((flags != 0).sum())), f"{np.nanmin(time):.3g}" if (flags != 0).any() else "–")
+    return t
+
+
 def summary_tables(ds: xr.Dataset) -> list[Table]:
     """One rich table per test case: ε and d over the included samples (mean, sd, min, max) in %,
-    with the counts of included, excluded (non-finite), d > 1 and absolute-fallback samples."""
+    with the counts of included, excluded (non-finite or outside the reference's validity envelope),
+    outside-validity, d > 1 and absolute-fallback samples; then the outside-validity samples per
+    condition (:func:`validity_table`)."""
     from bayesval.campaign.differences import summarise
 
     s = summarise(ds["d"], ds["flags"])
@@ -26,7 +52,7 @@ def summary_tables(ds: xr.Dataset) -> list[Table]:
             title=f"{ds.attrs.get('study_name', 'campaign')} — {tc}: relative difference d [%]",
             title_justify="left",
         )
-        for col in ("metric", "eps", "mean", "sd", "min", "max", "n", "excluded", "d>1", "abs"):
+        for col in ("metric", "eps", "mean", "sd", "min", "max", "n", "excluded", "invalid", "d>1", "abs"):
             t.add_column(col, justify="left" if col == "metric" else "right", no_wrap=col == "metric")
         for m in ds["metric"].values:
             row = s.sel(test_case=tc, metric=m)
@@ -38,10 +64,13 @@ def summary_tables(ds: xr.Dataset) -> list[Table]:
                 *pct,
                 str(int(row["n"])),
                 str(int(row["excluded"])),
+                str(int(row["outside_validity"])),
                 str(int(row["above_one"])),
                 str(int(row["absolute"])),
             )
         tables.append(t)
+    if "validity_reference" in ds:
+        tables.append(validity_table(ds))
     return tables
 
 

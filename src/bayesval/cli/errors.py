@@ -41,6 +41,12 @@ def print_error(message: str) -> None:
     Console(stderr=True, soft_wrap=True, highlight=False).print(line)
 
 
+def print_warning(message: str) -> None:
+    """Print ``warning: message`` as one line on stderr (markup not interpreted, never wrapped)."""
+    line = Text.assemble(("warning:", "bold yellow"), " ", message)
+    Console(stderr=True, soft_wrap=True, highlight=False).print(line)
+
+
 def user_errors(func: F) -> F:
     """Wrap a command (or an option callback) so a user error ends it with :func:`print_error` and
     exit code 2, without a traceback."""

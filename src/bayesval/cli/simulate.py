@@ -9,6 +9,7 @@ import numpy as np
 import typer
 
 from bayesval.cli._app import command, stdout_console
+from bayesval.cli.errors import print_warning
 from bayesval.cli.options import Payload, SetOverrides, out_file
 from bayesval.errors import ParameterError
 from bayesval.manoeuvres import KMH, MANOEUVRES, Manoeuvre, make_manoeuvre
@@ -121,3 +122,15 @@ def simulate(
     if bool(run["failed"].any()):
         msg += f" - sample failed: {run['failure_reason'].values[0]}"
     stdout_console().print(msg, markup=False, highlight=False)
+    warn_outside_validity(run)
+
+
+def warn_outside_validity(run) -> None:
+    """One warning line on stderr per validity condition a run met, with its time (the run is kept)."""
+    if "validity_reason" not in run:
+        return
+    from bayesval.vehicles.reference.validity import reason_lines
+
+    for reason in run["validity_reason"].values:
+        for line in reason_lines(reason):
+            print_warning(f"{run.attrs.get('model', '')} run outside the model's validity envelope: {line}")
