@@ -11,26 +11,29 @@ Four conditions, each checked at every grid point, each with a documented thresh
   are no longer physical. (A single tridem axle may lift earlier, ``wheel_lift_time``; its two
   neighbours still carry that side.)
 - **rollover** (:data:`ROLLOVER`): |roll angle| of either unit beyond ``ReferenceParams.roll_limit``
-  (0.35 rad ≈ 20°); the integration stops there (failure code ``ROLLED_OVER``). At wheel lift the
-  sprung masses of this model roll 0.03–0.05 rad (the issue's 80 km/h case: 0.042 rad), so 0.35 rad
-  is far beyond any roll with the wheels on the road; the small-angle roll equations are off by 2 %
-  (sin φ) and 6 % (cos φ) there.
+  (0.35 rad ≈ 20°); the integration stops there (failure code ``ROLLED_OVER``). At the first wheel
+  lift the sprung masses of this model roll 0.005 (empty) to 0.025 rad (laden), and a laden truck
+  held at 0.3 rad steer and 80 km/h beyond it reaches 0.045 rad, so 0.35 rad is far beyond any roll
+  of a unit still on its wheels; the small-angle roll equations are off by 2 % (sin φ) and 6 %
+  (cos φ) there.
 - **tyre saturation on every axle of a unit** (:data:`TYRE_SATURATION`): every wheel position of the
   tractor (steer and drive) or of the semitrailer (all three tridem axles) is saturated, i.e. the
   local slope of its Magic-Formula curve ∂Fy/∂α has fallen to :data:`SATURATION_SLOPE` = 10 % of its
   cornering stiffness Ky at its load (:func:`bayesval.vehicles.tyres.slope_ratio_nb`); a lifted wheel
   counts as saturated. More slip then hardly gives more force, so the unit slides (plough-out,
-  spin-out or trailer swing) and the single-track model's linear Ky α stands for nothing. For a curve
-  with a peak (C = PCY1 > 1) the slope is 0 at the peak, so 10 % is just before it; the default tyre
-  (C = 0.548) has no peak — Fy rises toward D sin(Cπ/2) = 0.76 D — and reaches 10 % at
-  tan α ≈ 0.20–0.22 (80 % of that limit) for loads of 16–28 kN.
+  spin-out or trailer swing) and the single-track model's linear Ky α stands for nothing. On a curve
+  with a peak (C = PCY1 > 1) the slope is 0 at the peak, and 10 % is reached before it, at 91–97 %
+  of the peak force (C = 1.1–1.6); the default tyre (C = 0.548) has no peak — Fy rises toward
+  D sin(Cπ/2) = 0.76 D — and reaches 10 % at tan α ≈ 0.20–0.22 (80 % of that limit) for loads of
+  16–28 kN.
   Not checked with ``linear_tyres`` (a linear tyre never saturates).
 - **jack-knife** (:data:`JACKKNIFE`): |articulation| beyond :data:`JACKKNIFE_ARTICULATION` = 90°,
   the semitrailer's axis across the tractor's. Real combinations reach their articulation stop
   (the cab or the chassis hits the semitrailer) about there, and the model has no contact. A
   legitimate tight manoeuvre stays well below: in a steady turn with the king pin on a 10 m radius
-  (inside the EU 12.5 m turning circle) the kinematic articulation of this semitrailer
-  (king pin to tridem centre 8.1 m) is asin(8.1/10) ≈ 54°.
+  (inside the EU 12.5 m turning circle) the kinematic articulation of this combination is ≈ 57°:
+  asin(8.1/10) for the 8.1 m from king pin to tridem centre, plus 3° for the king pin's 0.58 m
+  ahead of the drive axle.
 
 Codes are bit flags (a sample may meet several conditions); :func:`assess` gives them with the first
 time of each and one reason line per condition, earliest first.
