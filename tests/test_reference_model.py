@@ -3,6 +3,7 @@ abstract model, and the TC1/TC2/TC3 ordering of §5.2.2."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -320,3 +321,36 @@ def test_per_sample_payload_position_and_friction_act_as_expected(model):
     # on a low-friction road the tyres saturate: smaller peak lateral acceleration for the same steer
     peak = np.abs(run["ay1"].values).max(1)
     assert peak[3] < peak[2]
+
+
+def test_the_off_tracking_difference_is_mostly_the_tyre_curve_not_relaxation_or_roll():
+    """The attribution in docs/reference-model.md and docs/thesis-comparison.md, as the script that
+    measures it (scripts/reference_ablation.py) computes it."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "reference_ablation.py"
+    spec = importlib.util.spec_from_file_location("reference_ablation", path)
+    ablation = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ablation)
+    from bayesval.campaign import load_study
+
+    study = load_study()
+    base = ReferenceParams()
+    key = "peak_low_speed_offtracking"
+    full = ablation.differences(study, base)[key]
+    share = {name: full - ablation.differences(study, dataclasses.replace(base, **change))[key]
+             for name, change in ablation.VARIANTS.items() if change}
+    saturation = share["without tyre saturation (mu_road = 1000)"]
+    assert np.all((5.0 < saturation) & (saturation < 7.0))
+    others = [s for name, s in share.items()
+              if not name.startswith(("without tyre saturation", "linear tyres"))]
+    assert all(np.all(saturation > np.abs(s)) for s in others)
+    relaxation = share["without relaxation (relaxation_length = 0)"]
+    assert np.all((relaxation < 0) & (relaxation > -0.3))
+    assert 0 < share["without roll (rigid_roll)"][0] < 0.25                  # at zero payload
+    degressive = share["without load-degressive stiffness (PKY2 = 1000)"]
+    assert degressive[0] < 0.2 and 3.0 < degressive[-1] < 4.5 and np.all(np.diff(degressive) > 0)
+    slips = ablation.largest_slips(study, 1.0)
+    assert max(slips, key=lambda a: slips[a]["slip"]) == "23"
+    assert 0.045 < slips["23"]["slip"] < 0.05 and slips["11"]["slip"] < 0.032

@@ -44,9 +44,9 @@ from bayesval.vehicles.tyres import (
     slope_ratio,
 )
 
-#: the issue's run: `bayesval simulate --model reference --steer-rad 0.3 --speed-kmh 80 --payload 1`
-#: (the default manoeuvre, the 90° turn's steering profile at 0.3 rad)
-ISSUE = NinetyDegreeTurn(amplitude=0.3, speed=80 * KMH)
+#: a laden truck at 80 km/h: `bayesval simulate --model reference --steer-rad 0.3 --speed-kmh 80
+#: --payload 1` (the default manoeuvre, the 90° turn's steering profile at 0.3 rad)
+LADEN_80 = NinetyDegreeTurn(amplitude=0.3, speed=80 * KMH)
 
 
 def times(reason: str) -> list[float]:
@@ -78,9 +78,9 @@ def test_load_transfer_ratio_per_axle_group_equals_the_suspension_roll_moment_in
 
 
 def test_roll_and_load_transfer_reach_the_run_csv_with_the_validity_lines(model, tmp_path):
-    run = model.simulate({"payload_fraction": np.array([1.0, 0.0])}, ISSUE)
+    run = model.simulate({"payload_fraction": np.array([1.0, 0.0])}, LADEN_80)
     path = tmp_path / "run.csv"
-    write_run_csv(run, path, ISSUE)
+    write_run_csv(run, path, LADEN_80)
     back, _ = read_run_csv(path)
     for name in ("roll1", "roll2", "ltr_steer", "ltr_drive", "ltr_tridem"):
         np.testing.assert_allclose(back[name].values, run[name].values, rtol=1e-9, atol=1e-12, err_msg=name)
@@ -91,8 +91,8 @@ def test_roll_and_load_transfer_reach_the_run_csv_with_the_validity_lines(model,
 
 
 # ------------------------------------------------------------------------------ the conditions
-def test_the_issues_laden_truck_at_80_kmh_lifts_its_wheels_and_is_flagged(model):
-    run = model.simulate({"payload_fraction": np.array([1.0])}, ISSUE)
+def test_a_laden_truck_at_80_kmh_lifts_its_drive_wheels_and_is_flagged(model):
+    run = model.simulate({"payload_fraction": np.array([1.0])}, LADEN_80)
     assert not run["failed"].values[0]                       # the run completes …
     assert run["validity"].values[0] & WHEEL_LIFT            # … outside the envelope
     assert run["validity_time"].values[0] == pytest.approx(3.49, abs=0.05)
@@ -101,7 +101,7 @@ def test_the_issues_laden_truck_at_80_kmh_lifts_its_wheels_and_is_flagged(model)
     k = int(round(3.49 / 0.01))
     assert abs(run["ltr_drive"].values[0, k]) == pytest.approx(1.0, abs=1e-9)
     assert abs(run["ltr_drive"].values[0, k - 1]) < 1.0
-    # the same load on a constant 0.3 rad steer, as the issue describes it, lifts sooner (on the ramp)
+    # the same truck on a constant 0.3 rad steer lifts sooner (on the ramp)
     steady = model.simulate({"payload_fraction": np.array([1.0])},
                             ConstantSteer(amplitude=0.3, speed=80 * KMH))
     assert steady["validity"].values[0] & WHEEL_LIFT and 2.0 < steady["validity_time"].values[0] < 3.0
