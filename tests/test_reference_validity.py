@@ -300,3 +300,18 @@ def test_simulate_warns_on_stderr_naming_the_condition_and_its_time(tmp_path):
     assert "wheel lift" in lines[0] and "at t = 3.49 s" in lines[0]
     quiet = CliRunner().invoke(app, ["simulate", "--model", "reference", "--out", str(out), "--payload", "1"])
     assert quiet.exit_code == 0 and quiet.stderr == ""
+
+
+@pytest.mark.slow
+def test_the_default_study_is_inside_the_envelope_and_its_d_is_unchanged(tmp_path):
+    from pathlib import Path
+
+    ds = run_campaign(None, tmp_path / "demo", workers=0, progress=False)
+    assert np.all(ds["validity_reference"].values == 0)
+    assert np.all((ds["flags"].values & (FLAG_OUTSIDE_VALIDITY | FLAG_OUTSIDE_VALIDITY_KEPT)) == 0)
+    pinned = np.load(Path(__file__).resolve().parent / "data" / "demo_d.npz")
+    np.testing.assert_array_equal(ds["payload_fraction"].values, pinned["payload_fraction"])
+    for key in pinned.files:
+        if key != "payload_fraction":
+            tc, metric = key.split("/")
+            np.testing.assert_array_equal(ds["d"].sel(test_case=tc, metric=metric).values, pinned[key], key)

@@ -17,6 +17,9 @@ class ReferenceModel(Protocol):
     ``simulate`` returns a (sample, time) Dataset with every variable of
     :data:`bayesval.vehicles.outputs.VARIABLES`, plus ``m_add1``, ``m_add2`` (sample) [kg] and the
     ``failed``/``failure_reason`` flags, so that :meth:`DriveInputs.from_run` can feed the abstract model.
+    It may add per-sample ``validity`` (int bit flags of :mod:`bayesval.vehicles.reference.validity`,
+    0 inside its validity envelope), ``validity_time`` [s] and ``validity_reason``; a campaign then
+    flags those samples' d. Without them every sample counts as inside.
     """
 
     #: names of the per-sample parameters ``simulate`` accepts, e.g. ``{"payload_fraction"}``.
