@@ -259,18 +259,22 @@ def saturated_nb(alpha: float, fz: float, tp: np.ndarray, lky: float, lmu: float
 
     Where the force curve has no peak (C ≤ 1) a bound settles most calls without the arctangents:
     cos(C atan z) ≥ cos(C π/2), (1 − E) + E/(1 + w²) ≥ min(1, 1 − E) and |z| ≤ max(1, 1 − E) |w|
-    (for E ≤ 1), so the ratio exceeds cos(C π/2) min(1, 1 − E) / (1 + max(1, 1 − E)² w²).
+    (for E ≤ 1), so the ratio exceeds cos(C π/2) min(1, 1 − E) / (1 + max(1, 1 − E)² w²), with
+    w = B α = Ky α / (C D) and Ky = PKY1 Fz0 LKY · 2x / (1 + x²); compared without dividing.
     """
     if fz <= 0.0:
         return True
     c = tp[PCY1]
-    if c <= 1.0:
-        fz0 = tp[FZ0]
-        dfz = (fz - fz0) / fz0
+    fz0 = tp[FZ0]
+    dfz = (fz - fz0) / fz0
+    cd = c * (tp[PDY1] + tp[PDY2] * dfz) * lmu * fz                 # C D [N]
+    if c <= 1.0 and cd > 0.0:
         e = min(tp[PEY1] + tp[PEY2] * dfz, 1.0)
-        d = (tp[PDY1] + tp[PDY2] * dfz) * lmu * fz
-        zh = max(1.0, 1.0 - e) * cornering_stiffness_nb(fz, tp, lky) / (c * d) * abs(alpha)
-        if cos_nb(0.5 * math.pi * c) * min(1.0, 1.0 - e) > kappa * (1.0 + zh * zh):
+        x = fz / (tp[PKY2] * fz0)
+        q = 1.0 + x * x
+        zh = max(1.0, 1.0 - e) * tp[PKY1] * fz0 * lky * 2.0 * x * abs(alpha)   # |z| bound · C D (1 + x²)
+        den = cd * q
+        if cos_nb(0.5 * math.pi * c) * min(1.0, 1.0 - e) * den * den > kappa * (den * den + zh * zh):
             return False
     return slope_ratio_nb(alpha, fz, tp, lky, lmu) <= kappa
 

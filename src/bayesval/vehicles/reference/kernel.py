@@ -107,7 +107,8 @@ def rhs_nb(x, delta, vref, P, tp, flags, dx, aux):
 
     ``P`` is one sample's parameter row, ``tp`` the packed tyre coefficients, ``flags`` the
     reduction switches (rigid_roll, linear_tyres, small_angle_slip). ``aux`` receives
-    (ay1, ay2, ltr_steer, ltr_drive, ltr_tridem, wheel_lift) at this state (layout ``AUX_*``).
+    (ay1, ay2, Σ(Fz_right − Fz_left) [N] of the steer, drive and tridem axle groups, wheel_lift) at
+    this state (layout ``AUX_*``).
     (Allocates its scratch; the batched integrator calls :func:`rhs_work_nb` with a scratch it
     reuses.)
     """
@@ -357,15 +358,16 @@ def rhs_work_nb(x, delta, vref, P, tp, flags, dx, aux, work):
     dx[IPH2] = dph2
     aux[0] = dv1 + u1 * r1
     aux[1] = dv2 + u2 * r2
-    aux[AUX_LTR_STEER] = dfz_steer / P[AB + A_FZ]
-    aux[AUX_LTR_DRIVE] = dfz_drive / P[AB + NA + A_FZ]
-    aux[AUX_LTR_TRIDEM] = dfz_tridem / (P[AB + 2 * NA + A_FZ] + P[AB + 3 * NA + A_FZ] + P[AB + 4 * NA + A_FZ])
+    aux[AUX_LTR_STEER] = dfz_steer      # divided by the group's load only where it is observed
+    aux[AUX_LTR_DRIVE] = dfz_drive
+    aux[AUX_LTR_TRIDEM] = dfz_tridem
     aux[AUX_LIFT] = lift
 
 
 @njit(cache=True, error_model="numpy")
-def _write(out, i, k, x, delta, aux, geo):
-    """Store the outputs of sample ``i`` at grid point ``k``; ``geo`` = (l11, lc12, lc21, l23)."""
+def _write(out, i, k, x, delta, aux, p, geo):
+    """Store the outputs of sample ``i`` at grid point ``k``; ``p`` its parameter row, ``geo`` =
+    (l11, lc12, lc21, l23)."""
     psi1 = x[IPSI]
     psi2 = psi1 - x[ITH]
     c1 = cos_nb(psi1)
@@ -388,9 +390,10 @@ def _write(out, i, k, x, delta, aux, geo):
     out[11, i, k] = x[IV1]
     out[12, i, k] = x[IPH1]
     out[13, i, k] = x[IPH2]
-    out[14, i, k] = aux[AUX_LTR_STEER]
-    out[15, i, k] = aux[AUX_LTR_DRIVE]
-    out[16, i, k] = aux[AUX_LTR_TRIDEM]
+    out[14, i, k] = aux[AUX_LTR_STEER] / p[AB + A_FZ]
+    out[15, i, k] = aux[AUX_LTR_DRIVE] / p[AB + NA + A_FZ]
+    out[16, i, k] = aux[AUX_LTR_TRIDEM] / (p[AB + 2 * NA + A_FZ] + p[AB + 3 * NA + A_FZ]
+                                           + p[AB + 4 * NA + A_FZ])
 
 
 @njit(cache=True, error_model="numpy")
@@ -416,7 +419,7 @@ def _saturated(work, p, tp, w0, w1):
 def _observe(k, x, aux, p, steer, vref, tp, flags, work, out, i, geo, events):
     """Outputs at grid point ``k`` (``aux`` and ``work`` hold the right-hand side at this state), and
     the first grid points at which a wheel lifts and at which every tyre of a unit is saturated."""
-    _write(out, i, k, x, steer[2 * k], aux, geo)
+    _write(out, i, k, x, steer[2 * k], aux, p, geo)
     if aux[AUX_LIFT] > 0.0 and events[i, EV_WHEEL_LIFT] < 0:
         events[i, EV_WHEEL_LIFT] = k
     if flags[1] == 0:   # linear tyres never saturate

@@ -39,7 +39,8 @@ TIME_VARS: dict[str, tuple[str, str]] = {
     **{k: OPTIONAL_VARIABLES[k] for k in ("vy1", "roll1", "roll2", "ltr_steer", "ltr_drive", "ltr_tridem")},
 }
 N_OUT = len(TIME_VARS)
-#: what the right-hand side derives at a state (its ``aux`` argument), in this order
+#: what the right-hand side derives at a state (its ``aux`` argument), in this order: lateral
+#: accelerations [m/s^2], Σ(Fz_right − Fz_left) per axle group [N], a wheel lifted (1) or not (0)
 AUX_AY1, AUX_AY2, AUX_LTR_STEER, AUX_LTR_DRIVE, AUX_LTR_TRIDEM, AUX_LIFT = range(6)
 N_AUX = 6
 #: per-sample first grid points (-1: never) the kernel records: a wheel lifted (its load clamped at 0),
