@@ -19,7 +19,8 @@ from bayesval.vehicles.single_track import simulate_abstract
 EXPECTED = {"sample": "1", "t": "s", "steer": "rad", "vx1": "m/s", "yaw_rate1": "rad/s", "yaw_rate2": "rad/s",
             "ay1": "m/s^2", "ay2": "m/s^2", "articulation": "rad", "x_front_axle": "m", "y_front_axle": "m",
             "x_rear_axle": "m", "y_rear_axle": "m", "fz_11": "N", "fz_12": "N", "fz_21": "N", "fz_22": "N",
-            "fz_23": "N", "m_add1": "kg", "m_add2": "kg"}
+            "fz_23": "N", "m_add1": "kg", "m_add2": "kg", "vy1": "m/s", "roll1": "rad", "roll2": "rad",
+            "ltr_steer": "1", "ltr_drive": "1", "ltr_tridem": "1"}
 
 
 def invoke(*args):

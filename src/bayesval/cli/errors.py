@@ -91,6 +91,12 @@ def write_log(exc: BaseException, folder: Path) -> Path:
     raise exc  # nowhere to write: the traceback on stderr is all that is left
 
 
+def print_warning(message: str) -> None:
+    """Print ``warning: message`` as one line on stderr (markup not interpreted, never wrapped)."""
+    line = Text.assemble(("warning:", "bold yellow"), " ", message)
+    Console(stderr=True, soft_wrap=True, highlight=False).print(line)
+
+
 def user_errors(func: F) -> F:
     """Wrap a command (or an option callback) so a user error ends it with :func:`print_error` and
     exit code 2, and any other error with one line naming its log file and exit code 1."""
