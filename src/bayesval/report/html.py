@@ -202,6 +202,16 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
                  + tables.to_html(tables.limits_table(result))
                  + tables.to_html(tables.uncertain_table(result))
                  + "</div></div>")
+    if result.outside_validity:
+        what = ("excluded from d" if result.outside_validity_handling == "exclude" else
+                "kept in d ([differences] outside_validity = \"keep\")")
+        parts.append(_warn([f"reference runs outside the model's validity envelope ({what}): "
+                            + ", ".join(f"{k} {v}" for k, v in result.outside_validity.items())]))
+    elif result.outside_validity is not None:
+        parts.append(_p("Every reference run stayed inside the model's validity envelope (no wheel lift, "
+                        "rollover, saturation of all tyres of a unit or jack-knife)."))
+    else:
+        parts.append(_p("The reference model does not report a validity envelope."))
     if "inputs" in figs:
         parts.append("<h3>Sampled uncertain parameters (Fig. 5.2)</h3>")
         parts.append(_img(figs["inputs"].result(), "histogram of the sampled uncertain parameters"))

@@ -343,6 +343,9 @@ class StudyResult:
     metadata: dict[str, Any]
     timings: dict[str, float]
     samples: dict[str, np.ndarray] = field(default_factory=dict, repr=False)   # sampled uncertain params
+    #: reference runs outside the model's validity envelope, per condition, and what d does with them
+    outside_validity: dict[str, int] | None = None
+    outside_validity_handling: str = "exclude"
     out_dir: Path | None = None
     results_path: Path | None = None
     report_path: Path | None = None

@@ -120,6 +120,8 @@ def document(result: StudyResult) -> dict[str, Any]:
             "config": v.config,
         },
         "run": {**result.metadata, "options": result.options, "wall_seconds": dict(result.timings)},
+        "campaign": {"outside_validity": result.outside_validity,
+                     "outside_validity_handling": result.outside_validity_handling},
         "outputs": {"campaign": "campaign", "report": "report.html", "results": "results.json"},
         "test_cases": {
             name: {

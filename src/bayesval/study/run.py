@@ -56,6 +56,16 @@ def preload_analysis() -> None:
     import bayesval.report.figures  # noqa: F401
 
 
+def outside_validity(campaign) -> dict[str, int] | None:
+    """Samples whose reference run left the model's validity envelope, per condition (None for a
+    reference model that does not report it)."""
+    from bayesval.vehicles.reference.validity import counts
+
+    if "validity_reference" not in campaign:
+        return None
+    return {k: v for k, v in counts(campaign["validity_reference"].values).items() if v}
+
+
 def nominal_runs(study: Any, campaign_dir: Path, test_cases) -> dict[str, Any]:
     """Nominal-run time series ``{"reference": ds, "<TC>": ds, ...}`` for the report.
 
@@ -144,6 +154,8 @@ def run_study(
             options=options.to_dict(),
             timings=timings,
             samples={n: np.asarray(campaign[n].values, dtype=float) for n in info.uncertain if n in campaign},
+            outside_validity=outside_validity(campaign),
+            outside_validity_handling=study.spec.differences.outside_validity,
             out_dir=out,
             metadata={
                 "started": started,
