@@ -303,7 +303,7 @@ def test_a_hypothesis_excluded_by_the_support_gives_an_exact_bayes_factor():
     high = np.random.default_rng(1).uniform(0.10, 0.14, 400)
     r = model_comparison(high, "uniform", 0.06)
     assert r.log10_bf01 == -np.inf and r.bf01 == 0.0 and r.confidence == 0.0
-    assert r.decision == "invalid" and any("B01 = 0 exactly" in w for w in r.warnings)
+    assert r.decision == "invalid" and any("B01 = 0 exactly" in w for w in r.notes)
     low = np.random.default_rng(2).uniform(0.01, 0.03, 400)
     r = model_comparison(low, "uniform", 0.06)
     assert r.log10_bf01 == np.inf and r.confidence == 1.0 and r.decision == "valid"

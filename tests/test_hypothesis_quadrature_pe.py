@@ -9,8 +9,6 @@ around ȳ). With both priors flat over the bulk, S(θ) = (n − 1)s² + n(θ −
 
 from __future__ import annotations
 
-import functools
-import importlib
 import math
 
 import numpy as np
@@ -18,12 +16,10 @@ import pytest
 from scipy import stats
 
 from bayesval.errors import ParameterError
-from bayesval.hypothesis import parameter_estimation, posterior_predictive_check
-from bayesval.hypothesis.marginal import joint_draws, split_evidence, tabulate_posterior
+from bayesval.hypothesis import DatasetEvidence, parameter_estimation, posterior_predictive_check
 from bayesval.likelihood.base import Family, Prior
 from bayesval.likelihood.families import get_family
 
-pe_module = importlib.import_module("bayesval.hypothesis.parameter_estimation")
 SIGMA_UPPER = 0.5
 
 
@@ -109,18 +105,22 @@ def test_sir_draws_reproduce_closed_form_moments_of_theta_and_sigma():
     assert sigma2[far].mean() > sigma2[~far].mean()
 
 
-def test_low_ess_of_a_bad_proposal_is_reported_and_warned(monkeypatch):
+def test_low_ess_of_a_bad_proposal_is_reported_as_a_note(monkeypatch):
     y = normal_data()
     fam = UnknownSigmaNormal()
-    split = split_evidence(fam, y, 0.2)
-    table = tabulate_posterior(split)
-    good = joint_draws(split, table, 2000, np.random.default_rng(0))
-    bad = joint_draws(split, table, 2000, np.random.default_rng(0), proposal_scale=40.0)
+    ev = DatasetEvidence(y, fam)
+    good = ev.joint_draws(2000, np.random.default_rng(0))
+    bad = ev.joint_draws(2000, np.random.default_rng(0), proposal_scale=40.0)
     assert good.ess_fraction > 0.9
     assert bad.ess_fraction < 0.1
-    monkeypatch.setattr(pe_module, "joint_draws", functools.partial(joint_draws, proposal_scale=40.0))
+    plain = DatasetEvidence.joint_draws
+    monkeypatch.setattr(DatasetEvidence, "joint_draws",
+                        lambda self, n, rng, hdi_prob=0.95, **kw: plain(self, n, rng, hdi_prob,
+                                                                        proposal_scale=40.0))
     r = parameter_estimation(y, fam, 0.2, random_seed=0)
-    assert any("effective sample size" in w for w in r.warnings)
+    # the PPC rests on few draws, the decision does not: a note, not a warning
+    assert any("effective sample size" in w for w in r.notes)
+    assert not any("effective sample size" in w for w in r.warnings)
     assert r.diagnostics.ess_bulk_min < 400
     # the HDI does not rest on the draws: unchanged by the bad proposal
     monkeypatch.undo()

@@ -1,4 +1,9 @@
-"""Highest-density intervals of posterior draws and their Monte Carlo error (§2.1.4)."""
+"""Highest-density intervals (§2.1.4): of posterior draws with their Monte Carlo error, and of a
+tabulated density — the shortest interval and the highest-density region (one interval per mode).
+
+For a unimodal posterior the two coincide. For a multimodal one the shortest single interval
+holding the mass (the thesis's HDI) may span a valley that the highest-density region leaves out.
+"""
 
 from __future__ import annotations
 
@@ -33,3 +38,107 @@ def hdi_mcse(draws: np.ndarray, hdi_prob: float, n_batches_per_chain: int = 2) -
                        for c in range(x.shape[0]) for b in range(n_batches_per_chain)])
     se = bounds.std(axis=0, ddof=1) / bounds.shape[0] ** (1.0 / 3.0)
     return float(se[0]), float(se[1])
+
+
+def _sorted(theta, *arrays):
+    order = np.argsort(np.asarray(theta, dtype=float), kind="stable")
+    return [np.asarray(theta, dtype=float)[order]] + [np.asarray(a, dtype=float)[order] for a in arrays]
+
+
+def _first_at_least(x: np.ndarray, F: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The smallest θ with F(θ) = target, F piecewise linear through (x, F), non-decreasing."""
+    j = np.clip(np.searchsorted(F, target, side="left"), 1, F.size - 1)
+    f0, f1 = F[j - 1], F[j]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(f1 > f0, (target - f0) / (f1 - f0), 1.0)
+    return x[j - 1] + np.clip(t, 0.0, 1.0) * (x[j] - x[j - 1])
+
+
+def _last_at_most(x: np.ndarray, F: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The largest θ with F(θ) = target (mirror of :func:`_first_at_least`)."""
+    j = np.clip(np.searchsorted(F, target, side="right"), 1, F.size - 1)
+    f0, f1 = F[j - 1], F[j]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(f1 > f0, (target - f0) / (f1 - f0), 0.0)
+    return x[j - 1] + np.clip(t, 0.0, 1.0) * (x[j] - x[j - 1])
+
+
+def shortest_interval(theta, cdf, prob: float) -> tuple[float, float]:
+    """The shortest [L, U] with F(U) − F(L) = ``prob`` for the piecewise-linear CDF through
+    (``theta``, ``cdf``) (a normalised, non-decreasing CDF; repeated θ allowed).
+
+    The width U(L) − L of that model is piecewise linear in L, so its minimum lies where L or U is a
+    grid point: both families of candidates are searched, which makes the result exact for the model.
+    """
+    x, F = _sorted(theta, cdf)
+    F = np.maximum.accumulate(F)
+    total = F[-1]
+    lo_ok = F + prob <= total
+    L1 = x[lo_ok]
+    U1 = _first_at_least(x, F, F[lo_ok] + prob)
+    hi_ok = F - prob >= F[0]
+    U2 = x[hi_ok]
+    L2 = _last_at_most(x, F, F[hi_ok] - prob)
+    L = np.concatenate([L1, L2])
+    U = np.concatenate([U1, U2])
+    if L.size == 0:
+        return float(x[0]), float(x[-1])
+    i = int(np.argmin(U - L))
+    return float(L[i]), float(U[i])
+
+
+def _level_mass(x0, x1, p0, p1, c):
+    """Mass and extent of {p ≥ c} in each cell for p linear from p0 (at x0) to p1 (at x1)."""
+    w = x1 - x0
+    lo, hi = np.minimum(p0, p1), np.maximum(p0, p1)
+    full = lo >= c
+    none = hi < c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(hi > lo, (hi - c) / (hi - lo), 0.0)        # share of the cell above c
+    frac = np.where(full, 1.0, np.where(none, 0.0, np.clip(frac, 0.0, 1.0)))
+    mass = np.where(full, 0.5 * (p0 + p1) * w, 0.5 * (hi + c) * frac * w)
+    return np.where(none, 0.0, mass), frac
+
+
+def highest_density_region(theta, density, cdf, prob: float) -> list[tuple[float, float]]:
+    """{θ : p(θ) ≥ c} with the level c chosen so that it holds ``prob`` (density linear between the
+    grid points; bisection on c), as a list of disjoint intervals in ascending order."""
+    x, p, F = _sorted(theta, density, cdf)
+    total = F[-1] - F[0]
+    x0, x1, p0, p1 = x[:-1], x[1:], p[:-1], p[1:]
+    keep = x1 > x0
+    x0, x1, p0, p1 = x0[keep], x1[keep], p0[keep], p1[keep]
+    lo, hi = 0.0, float(p.max())
+    target = prob * total
+    cmin, cmax = np.minimum(p0, p1), np.maximum(p0, p1)
+    fixed = 0.0                                  # mass of the cells wholly above every c left
+    act = np.arange(x0.size)
+    for it in range(60):
+        c = 0.5 * (lo + hi)
+        if _level_mass(x0[act], x1[act], p0[act], p1[act], c)[0].sum() + fixed >= target:
+            lo = c
+        else:
+            hi = c
+        if it % 8 == 7:                          # cells decided for every c in [lo, hi] leave the search
+            above = cmin[act] >= hi
+            up = act[above]
+            fixed += float(np.sum(0.5 * (p0[up] + p1[up]) * (x1[up] - x0[up])))
+            act = act[~above & (cmax[act] >= lo)]
+    _, frac = _level_mass(x0, x1, p0, p1, lo)
+    inside = frac > 0
+    out: list[tuple[float, float]] = []
+    i = 0
+    n = inside.size
+    while i < n:
+        if not inside[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and inside[j + 1] and x0[j + 1] <= x1[j]:
+            j += 1
+        # crossings: the start of cell i and the end of cell j may be partial
+        start = x0[i] if p0[i] >= lo else x1[i] - frac[i] * (x1[i] - x0[i])
+        end = x1[j] if p1[j] >= lo else x0[j] + frac[j] * (x1[j] - x0[j])
+        out.append((float(start), float(end)))
+        i = j + 1
+    return out

@@ -1,4 +1,9 @@
-"""Result records of the hypothesis tests, each with ``to_dict()`` giving plain JSON types."""
+"""Result records of the hypothesis tests, each with ``to_dict()`` giving plain JSON types.
+
+Every test result says whether its numbers can carry a decision (``numerical``: ``"ok"`` or
+``"failed"`` with ``numerical_reason``; a failed result's ``decision`` is ``"inconclusive"``) and
+sorts its messages: ``warnings`` can change the decision, ``notes`` cannot.
+"""
 
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ class Diagnostics:
     draws: int | None = None
     bound_fraction: dict[str, float] = field(default_factory=dict)   # share of draws piled at a bound
     quadrature_error: float | None = None        # natural-log error estimate of the quadrature
+    switches: int | None = None                   # model-index: changes of model along the chains
     messages: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -34,23 +40,43 @@ class ParameterEstimationResult:
 
     family: str
     eps: float
-    hdi: tuple[float, float]
+    hdi: tuple[float, float]                      # the shortest interval holding hdi_prob (§2.1.4)
     hdi_prob: float
-    hdi_mcse: tuple[float, float]                 # Monte Carlo standard error of the bounds (0 if exact)
+    hdi_mcse: tuple[float, float]                 # error of the bounds: quadrature estimate, or MC s.e.
     p_h0: float                                   # P(θ_l ≤ ε | y)
     decision: str
     method: str
     diagnostics: Diagnostics
     posterior_mean: float
-    warnings: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)      # can change the decision
     idata: Any = field(default=None, repr=False)  # arviz.InferenceData (posterior draws)
+    hdi_region: list[tuple[float, float]] = field(default_factory=list)  # {p ≥ c} of mass hdi_prob
+    region_decision: str | None = None            # the ROPE rule applied to hdi_region
+    modes: list[float] = field(default_factory=list)       # local maxima of the marginal posterior
+    knife_edge: bool = False                      # the decision rests on a choice the data do not make
+    knife_edge_reason: str | None = None
+    p_h0_error: float | None = None               # error estimate of p_h0
+    numerical: str = "ok"                         # "ok" | "failed": can the numbers carry a decision
+    numerical_reason: str | None = None
+    notes: list[str] = field(default_factory=list)         # cannot change the decision
+    evidence: Any = field(default=None, repr=False)        # the DatasetEvidence (quadrature), reusable
+
+    @property
+    def multimodal(self) -> bool:
+        """Whether the highest-density region has more than one interval."""
+        return len(self.hdi_region) > 1
 
     def to_dict(self) -> dict:
         return jsonable({"family": self.family, "eps": self.eps, "hdi": list(self.hdi),
                        "hdi_prob": self.hdi_prob, "hdi_mcse": list(self.hdi_mcse), "p_h0": self.p_h0,
-                       "posterior_mean": self.posterior_mean, "decision": self.decision,
-                       "method": self.method, "diagnostics": self.diagnostics.to_dict(),
-                       "warnings": list(self.warnings)})
+                       "p_h0_error": self.p_h0_error, "posterior_mean": self.posterior_mean,
+                       "decision": self.decision, "hdi_region": [list(iv) for iv in self.hdi_region],
+                       "region_decision": self.region_decision, "multimodal": self.multimodal,
+                       "modes": list(self.modes), "knife_edge": self.knife_edge,
+                       "knife_edge_reason": self.knife_edge_reason, "numerical": self.numerical,
+                       "numerical_reason": self.numerical_reason, "method": self.method,
+                       "diagnostics": self.diagnostics.to_dict(), "warnings": list(self.warnings),
+                       "notes": list(self.notes)})
 
 
 @dataclass
@@ -72,17 +98,28 @@ class ModelComparisonResult:
     diagnostics: Diagnostics
     log_marginal_h0: float | None = None          # ln p(y | H0) (default method)
     log_marginal_h1: float | None = None
-    warnings: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)      # can change the decision
     idata: Any = field(default=None, repr=False)
+    confidence_range: tuple[float, float] | None = None    # κ at log10 B01 ∓ its error
+    log_evidence: float | None = None             # ln p(y | family), θ ~ U(0, 1) (default method)
+    log_evidence_error: float | None = None
+    numerical: str = "ok"                         # "ok" | "failed": can the numbers carry a decision
+    numerical_reason: str | None = None
+    notes: list[str] = field(default_factory=list)         # cannot change the decision
+    evidence: Any = field(default=None, repr=False)        # the DatasetEvidence (default method)
 
     def to_dict(self) -> dict:
         return jsonable({"family": self.family, "eps": self.eps, "method": self.method,
                        "log10_bf01": self.log10_bf01, "log10_bf01_error": self.log10_bf01_error,
                        "bf01": self.bf01, "bf01_bound": self.bf01_bound, "confidence": self.confidence,
+                       "confidence_range": self.confidence_range and list(self.confidence_range),
                        "category": self.category, "decision": self.decision, "prior_h0": self.prior_h0,
                        "threshold": self.threshold, "log_marginal_h0": self.log_marginal_h0,
-                       "log_marginal_h1": self.log_marginal_h1,
-                       "diagnostics": self.diagnostics.to_dict(), "warnings": list(self.warnings)})
+                       "log_marginal_h1": self.log_marginal_h1, "log_evidence": self.log_evidence,
+                       "log_evidence_error": self.log_evidence_error, "numerical": self.numerical,
+                       "numerical_reason": self.numerical_reason,
+                       "diagnostics": self.diagnostics.to_dict(), "warnings": list(self.warnings),
+                       "notes": list(self.notes)})
 
 
 @dataclass
