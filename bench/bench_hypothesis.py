@@ -1,63 +1,191 @@
-"""Speed of the hypothesis tests against the thesis stack, on the same data in the same run.
+"""Speed and numbers of the hypothesis tests on the default study's 24 datasets, before and after.
 
-* parameter estimation runs its default path: quadrature for every thesis family, nuisance
-  parameters included (``pe_methods_24`` counts the methods used), so no NUTS compile is timed;
-* one metric (beta, N = 1000): parameter estimation + model comparison + PPC, warm (after a first
-  call), against the thesis stack: PyMC's default NUTS for PE, the categorical model-index model for
-  MC, ``pm.sample_posterior_predictive`` for the PPC;
-* the default study's shape: 24 synthetic datasets (8 metrics × 3 test cases) with the families of
-  Tables 5.3/5.8/5.12 and ε of Table 5.4, in a fresh process (imports and compilation included);
-  the thesis stack on a subset (it takes minutes per dataset), extrapolated per dataset.
+For each dataset of ``tests/data/demo_d.npz`` with its study family (``tests/data/demo_summary.json``)
+and its ε (the study file), "the analysis of one dataset": parameter estimation, model comparison
+at ε, the ε scan of the report (``EPS_SCAN_FACTORS`` × ε) and the posterior predictive check. The
+current tree shares one :class:`~bayesval.hypothesis.DatasetEvidence` between the first three and
+asks for the whole ε grid first, so that every integral is refined in the same pass.
+
+The baseline is the source tree of another revision (default: the last one with the former
+``hypothesis/marginal.py``), exported with ``git archive``; baseline and current run in fresh
+processes, alternated ``REPEATS`` times in the same session, and the report gives the ratio of the
+median wall and CPU times per dataset (ratios, because the machine is shared). It also lists every
+number of the demo summary
+that moves by more than 1e-9 (HDI bounds, P(θ ≤ ε | y), log10 B01 and decisions) with the new error
+estimate next to it.
+
+``python bench/bench_hypothesis.py [--baseline REV] [--thesis]``; ``--thesis`` adds the former
+comparison against the thesis stack (PyMC NUTS and the model-index model; minutes per dataset).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import statistics
 import subprocess
 import sys
+import tarfile
+import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 HERE = Path(__file__).resolve().parent
-N = 1000
-EPS = [0.06, 0.06, 0.03, 0.06, 0.03, 0.03, 0.08, 0.06]          # Table 5.4
-FAMILIES = {                                                      # Tables 5.3, 5.8, 5.12
-    "TC1": ["beta", "beta", "beta", "beta", "laplace_asymmetric", "laplace_asymmetric", "beta", "beta"],
-    "TC2": ["pareto", "pareto", "beta", "pareto", "laplace_asymmetric", "skewnorm", "triang", "t"],
-    "TC3": ["beta", "beta", "beta", "beta", "laplace_asymmetric", "laplace_asymmetric", "skewnorm", "beta"],
-}
-GENERATORS = {
-    "beta": lambda r, k: stats.beta.rvs(3.0, 90.0 - 10 * k, size=N, random_state=r),
-    "laplace_asymmetric": lambda r, k: np.abs(stats.laplace_asymmetric.rvs(1.3, loc=0.02, scale=0.005,
-                                                                            size=N, random_state=r)),
-    "pareto": lambda r, k: stats.pareto.rvs(4.0 + k, scale=0.01, size=N, random_state=r),
-    "skewnorm": lambda r, k: np.abs(stats.skewnorm.rvs(4.0, loc=0.01, scale=0.01, size=N, random_state=r)),
-    "triang": lambda r, k: stats.triang.rvs(0.05, size=N, random_state=r),
-    "t": lambda r, k: np.abs(stats.t.rvs(5.0, loc=0.04, scale=0.005, size=N, random_state=r)),
-}
+ROOT = HERE.parent
+DATA = ROOT / "tests" / "data"
+STUDY = ROOT / "src" / "bayesval" / "studies" / "thesis_90deg_turn.toml"
+EPS_SCAN_FACTORS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 4.0)
+REPEATS = 2
+CHANGE = 1e-9
+
+WORKER = r'''
+import json, sys, time, warnings
+import numpy as np
+warnings.filterwarnings("ignore")
+t_start = time.perf_counter()
+from bayesval import hypothesis as H
+cases = json.loads(sys.argv[1])
+data = np.load(sys.argv[2])
+
+def analyse(y, family, eps, grid):
+    if hasattr(H, "DatasetEvidence"):      # one evidence object; the whole ε grid first, in one pass
+        kw = {"evidence": H.DatasetEvidence(y, family)}
+        scan = H.model_comparison_scan(y, family, grid, **kw)
+        pe = H.parameter_estimation(y, family, eps, random_seed=0, **kw)
+        mc = H.model_comparison(y, family, eps, **kw)
+    else:
+        pe = H.parameter_estimation(y, family, eps, random_seed=0)
+        mc = H.model_comparison(y, family, eps)
+        scan = H.model_comparison_scan(y, family, grid)
+    ppc = H.posterior_predictive_check(y, family, pe, random_seed=0)
+    return pe, mc, scan, ppc
+
+# imports and compilation, on data of none of the datasets (the baseline caches results by data)
+for fam in sorted({c["family"] for c in cases}):
+    c = next(c for c in cases if c["family"] == fam)
+    analyse(data[c["key"]] * (1.0 + 1e-6), fam, c["eps"], c["grid"])
+rows = []
+for c in cases:
+    y = data[c["key"]]
+    t, cpu = time.perf_counter(), time.process_time()
+    pe, mc, scan, ppc = analyse(y, c["family"], c["eps"], c["grid"])
+    rows.append(dict(key=c["key"], seconds=time.perf_counter() - t, cpu_seconds=time.process_time() - cpu,
+                     hdi=list(pe.hdi), hdi_error=list(pe.hdi_mcse),
+                     p_h0=pe.p_h0, p_h0_error=getattr(pe, "p_h0_error", None), pe=pe.decision,
+                     log10_bf01=mc.log10_bf01, log10_bf01_error=mc.log10_bf01_error, mc=mc.decision,
+                     numerical=[getattr(pe, "numerical", None), getattr(mc, "numerical", None)],
+                     knife_edge=getattr(pe, "knife_edge", None), scan=[r.log10_bf01 for r in scan]))
+print(json.dumps(dict(total=time.perf_counter() - t_start, rows=rows)))
+'''
 
 
-def datasets(seed: int = 20260101):
-    rng = np.random.default_rng(seed)
+def cases() -> list[dict]:
+    """The 24 datasets with their study family and ε (and the ε grid of the report's scan)."""
+    summary = json.loads((DATA / "demo_summary.json").read_text())
+    eps = {k: v["epsilon"] for k, v in tomllib.loads(STUDY.read_text())["metrics"].items()}
     out = []
-    for tc, fams in FAMILIES.items():
-        for k, (fam, eps) in enumerate(zip(fams, EPS, strict=True)):
-            out.append((f"{tc}/m{k}", fam, eps, GENERATORS[fam](rng, k % 3)))
+    for tc, doc in summary.items():
+        for metric, m in doc["metrics"].items():
+            e = eps[metric]
+            grid = sorted({round(min(max(f * e, 1e-4), 0.999), 6) for f in EPS_SCAN_FACTORS})
+            out.append(dict(key=f"{tc}/{metric}", family=m["family"], eps=e, grid=grid, summary=m))
     return out
 
 
-def ours(y, family, eps, seed=0):
-    from bayesval.hypothesis import model_comparison, parameter_estimation, posterior_predictive_check
+def baseline_revision() -> str:
+    """The last revision with the former ``hypothesis/marginal.py``: HEAD while it still has it, else
+    the parent of the commit that removed it."""
+    path = "src/bayesval/hypothesis/marginal.py"
+    has = subprocess.run(["git", "cat-file", "-e", f"HEAD:{path}"], cwd=ROOT, capture_output=True)
+    if has.returncode == 0:
+        return "HEAD"
+    last = subprocess.run(["git", "rev-list", "-1", "HEAD", "--", path], cwd=ROOT, capture_output=True,
+                          text=True, check=True).stdout.strip()
+    return f"{last}^"
 
-    pe = parameter_estimation(y, family, eps, random_seed=seed)
-    mc = model_comparison(y, family, eps)
-    ppc = posterior_predictive_check(y, family, pe, random_seed=seed)
-    return pe, mc, ppc
+
+def export(rev: str, dest: Path) -> Path:
+    """The ``src`` tree of revision ``rev`` under ``dest``."""
+    archive = dest / "src.tar"
+    with archive.open("wb") as fh:
+        subprocess.run(["git", "archive", rev, "src"], cwd=ROOT, stdout=fh, check=True)
+    with tarfile.open(archive) as tar:
+        tar.extractall(dest, filter="data")
+    return dest / "src"
 
 
+def run(src: Path, todo: list[dict]) -> dict:
+    payload = json.dumps([{k: c[k] for k in ("key", "family", "eps", "grid")} for c in todo])
+    env = dict(os.environ, PYTHONPATH=str(src))
+    res = subprocess.run([sys.executable, "-c", WORKER, payload, str(DATA / "demo_d.npz")], env=env,
+                         capture_output=True, text=True, check=True, cwd=tempfile.gettempdir())
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def changes(todo: list[dict], rows: list[dict]) -> list[dict]:
+    """Every number of the demo summary that moves by more than CHANGE, with the new error estimate."""
+    out = []
+    for c, r in zip(todo, rows, strict=True):
+        s = c["summary"]
+        pairs = [("hdi[0]", s["hdi"][0], r["hdi"][0], r["hdi_error"][0]),
+                 ("hdi[1]", s["hdi"][1], r["hdi"][1], r["hdi_error"][1]),
+                 ("p_h0", s["p_h0"], r["p_h0"], r["p_h0_error"]),
+                 ("log10_bf01", s["log10_bf01"], r["log10_bf01"], r["log10_bf01_error"])]
+        for name, old, new, err in pairs:
+            if old is None or new is None:
+                continue
+            if abs(new - old) > CHANGE:
+                out.append(dict(key=c["key"], family=c["family"], quantity=name, before=old, after=new,
+                                change=new - old, error_estimate=err,
+                                within_error=None if err is None else abs(new - old) <= err))
+        decisions = (("pe_decision", s["pe_decision"], r["pe"]), ("mc_decision", s["mc_decision"], r["mc"]))
+        for name, old, new in decisions:
+            if old != new:
+                out.append(dict(key=c["key"], family=c["family"], quantity=name, before=old, after=new))
+    return out
+
+
+def before_after(rev: str | None = None) -> dict:
+    todo = cases()
+    rev = rev or baseline_revision()
+    with tempfile.TemporaryDirectory(prefix="bench-hypothesis-") as tmp:
+        base_src = export(rev, Path(tmp))
+        times: dict[str, list[dict]] = {"baseline": [], "current": []}
+        for _ in range(REPEATS):
+            times["baseline"].append(run(base_src, todo))
+            times["current"].append(run(ROOT / "src", todo))
+    per: dict[str, dict[str, list[float]]] = {}
+    for which, runs in times.items():
+        per[which] = {unit: [statistics.median(r["rows"][i][unit] for r in runs) for i in range(len(todo))]
+                      for unit in ("seconds", "cpu_seconds")}
+    rows = times["current"][-1]["rows"]
+    base, cur = per["baseline"], per["current"]
+    return {
+        "baseline_revision": rev,
+        "repeats": REPEATS,
+        "datasets": len(todo),
+        "baseline_seconds_24": sum(base["seconds"]),
+        "current_seconds_24": sum(cur["seconds"]),
+        "ratio_current_over_baseline": sum(cur["seconds"]) / sum(base["seconds"]),
+        "baseline_cpu_seconds_24": sum(base["cpu_seconds"]),
+        "current_cpu_seconds_24": sum(cur["cpu_seconds"]),
+        "cpu_ratio_current_over_baseline": sum(cur["cpu_seconds"]) / sum(base["cpu_seconds"]),
+        "per_dataset": [dict(key=c["key"], family=c["family"], baseline=b, current=n, ratio=n / b,
+                             baseline_cpu=bc, current_cpu=nc, cpu_ratio=nc / bc)
+                        for c, b, n, bc, nc in zip(todo, base["seconds"], cur["seconds"], base["cpu_seconds"],
+                                                   cur["cpu_seconds"], strict=True)],
+        "numerical_failures": [r["key"] for r in rows if "failed" in (r["numerical"] or [])],
+        "knife_edges": [r["key"] for r in rows if r["knife_edge"]],
+        "changes_vs_demo_summary": changes(todo, rows),
+    }
+
+
+# ------------------------------------------------------------------------------------------------
+# the thesis stack (optional): PyMC's default NUTS for PE, the model-index model for MC
+# ------------------------------------------------------------------------------------------------
 def thesis_stack(y, family, eps, seed=0):
     """PE with PyMC's default NUTS, MC with the model-index model, PPC with sample_posterior_predictive."""
     import arviz as az
@@ -81,73 +209,33 @@ def thesis_stack(y, family, eps, seed=0):
     return hdi, p0
 
 
-def _fresh_process_24() -> dict:
-    code = (
-        "import time; t0 = time.perf_counter()\n"
-        f"import sys; sys.path.insert(0, {str(HERE)!r})\n"
-        "import bench_hypothesis as b, json\n"
-        "rows = []\n"
-        "for name, fam, eps, y in b.datasets():\n"
-        "    t = time.perf_counter(); pe, mc, ppc = b.ours(y, fam, eps)\n"
-        "    rows.append(dict(name=name, family=fam, seconds=time.perf_counter() - t, pe=pe.decision,\n"
-        "                     pe_method=pe.method, mc=mc.decision, log10_bf01=mc.log10_bf01,\n"
-        "                     log10_bf01_error=mc.log10_bf01_error, biased=ppc.biased,\n"
-        "                     warnings=len(pe.warnings) + len(mc.warnings)))\n"
-        "print(json.dumps(dict(total=time.perf_counter() - t0, rows=rows)))\n"
-    )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return json.loads(res.stdout.strip().splitlines()[-1])
-
-
-def main() -> dict:
+def against_thesis_stack(current_rows: list[dict]) -> dict:
+    import logging
     import warnings
 
     warnings.filterwarnings("ignore")
-    import logging
-
     logging.getLogger("pymc").setLevel(logging.ERROR)
-    data = datasets()
-    name, fam, eps, y = data[0]                                   # TC1 peak yaw rate: beta
-    from bayesval.hypothesis import marginal
-
-    ours(y, fam, eps)                                             # warm-up (imports, first compiles)
-    reps = 3
-    ours_one = 0.0
-    for _ in range(reps):                                         # warm, but no cached integrals
-        marginal._SPLIT_CACHE.clear()
-        marginal._MODEL_CACHE.clear()
-        t = time.perf_counter()
-        ours(y, fam, eps)
-        ours_one += (time.perf_counter() - t) / reps
+    data = np.load(DATA / "demo_d.npz")
+    todo = cases()
+    subset = [todo[0], todo[4], todo[14]]
     t = time.perf_counter()
-    thesis_stack(y, fam, eps)
-    thesis_one = time.perf_counter() - t
+    for c in subset:
+        thesis_stack(data[c["key"]], c["family"], c["eps"])
+    per = (time.perf_counter() - t) / len(subset)
+    ours = statistics.mean(r["seconds"] for r in current_rows if r["key"] in {c["key"] for c in subset})
+    return {"subset": [c["key"] + ":" + c["family"] for c in subset], "thesis_stack_seconds_per_dataset": per,
+            "current_seconds_per_dataset": ours, "speedup": per / ours}
 
-    fresh = _fresh_process_24()
-    subset = [data[0], data[4], data[13]]                         # beta, asymmetric Laplace, skew normal
-    t = time.perf_counter()
-    for _, f, e, yy in subset:
-        thesis_stack(yy, f, e)
-    thesis_per_dataset = (time.perf_counter() - t) / len(subset)
-    names = {s[0] for s in subset}
-    ours_subset = sum(r["seconds"] for r in fresh["rows"] if r["name"] in names) / len(subset)
-    return {
-        "one_metric_warm_seconds": ours_one,
-        "one_metric_thesis_stack_seconds": thesis_one,
-        "one_metric_speedup": thesis_one / ours_one,
-        "fresh_process_24_datasets_seconds": fresh["total"],
-        "thesis_stack_seconds_per_dataset_on_subset": thesis_per_dataset,
-        "thesis_stack_24_datasets_extrapolated_seconds": 24 * thesis_per_dataset,
-        "speedup_24_vs_extrapolated_thesis_stack": 24 * thesis_per_dataset / fresh["total"],
-        "ours_seconds_per_dataset_on_subset_in_fresh_run": ours_subset,
-        "subset": [s[0] + ":" + s[1] for s in subset],
-        "pe_methods_24": {m: sum(r["pe_method"] == m for r in fresh["rows"])
-                          for m in sorted({r["pe_method"] for r in fresh["rows"]})},
-        "per_dataset": fresh["rows"],
-        "targets": {"one_metric_warm_seconds": 2.0, "fresh_process_24_datasets_seconds": 20.0,
-                    "speedup": 6.0},
-    }
+
+def main(argv: list[str] | None = None) -> dict:
+    argv = sys.argv[1:] if argv is None else argv
+    rev = argv[argv.index("--baseline") + 1] if "--baseline" in argv else None
+    out = before_after(rev)
+    if "--thesis" in argv:
+        out["thesis_stack"] = against_thesis_stack(
+            [dict(key=p["key"], seconds=p["current"]) for p in out["per_dataset"]])
+    return out
 
 
 if __name__ == "__main__":
-    print(json.dumps(main(), indent=2))
+    print(json.dumps(main(), indent=2, default=float))
