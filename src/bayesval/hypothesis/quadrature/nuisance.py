@@ -153,45 +153,54 @@ class NuisanceIntegral:
     def maximise(self, theta: np.ndarray, z: np.ndarray, free=None, max_iter: int = 60,
                  tol: float = NEWTON_TOL) -> tuple[np.ndarray, np.ndarray]:
         """Damped Newton from ``z`` in the coordinates ``free`` (default all), batched over θ;
-        returns the maximiser and the Hessian (in ``free``) there."""
+        returns the maximiser and the Hessian (in ``free``) there.
+
+        The finite-difference stencil is evaluated at the candidate point itself: an accepted step
+        (the usual case) then costs one likelihood call and gives the next gradient and Hessian;
+        a rejected one backtracks through 1/2 … 1/64."""
         free = list(range(self.D)) if free is None else list(free)
         z = np.array(z, dtype=float)
-        K, D = theta.size, len(free)
-        H = np.zeros((K, D, D))
-        fresh = np.zeros(K, dtype=bool)          # H evaluated at the returned z
-        active = np.ones(K, dtype=bool)
+        K = theta.size
+        f0, g, H = self._grad_hess(theta, z, free)
+        fresh = np.ones(K, dtype=bool)            # g, H belong to the current z
+        active = np.isfinite(f0)
         for _ in range(max_iter):
+            stale = np.flatnonzero(active & ~fresh)
+            if stale.size:
+                f0[stale], g[stale], H[stale] = self._grad_hess(theta[stale], z[stale], free)
+                fresh[stale] = True
             idx = np.flatnonzero(active)
             if idx.size == 0:
                 break
-            f0, g, Hs = self._grad_hess(theta[idx], z[idx], free)
-            H[idx] = Hs
-            step = np.clip(_newton_step(Hs, g), -4.0, 4.0)
+            step = np.clip(_newton_step(H[idx], g[idx]), -4.0, 4.0)
             small = np.max(np.abs(step), axis=1) < tol
-            fresh[idx[small]] = True                 # converged: z stays where H was taken
-            active[idx[small]] = False
-            idx, step, f0 = idx[~small], step[~small], f0[~small]
+            active[idx[small]] = False                # converged: z stays where H was taken
+            idx, step = idx[~small], step[~small]
             if idx.size == 0:
                 break
-            accepted = np.zeros(idx.size, dtype=bool)
-            gain = np.zeros(idx.size)
-            t = 1.0
-            for _ in range(7):          # backtracking: the largest of 1, 1/2, … 1/64 that increases f
-                todo = ~accepted
-                if not todo.any():
-                    break
-                cand = z[idx[todo]].copy()
-                cand[:, free] += t * step[todo]
-                fc = self._f(theta[idx[todo]], cand)
-                good = np.isfinite(fc) & (fc >= f0[todo] - 1e-9)
-                sel = np.flatnonzero(todo)[good]
-                z[idx[sel]] = cand[good]
-                gain[sel] = fc[good] - f0[todo][good]
-                accepted[sel] = True
+            cand = z[idx].copy()
+            cand[:, free] += step
+            fc, gc, Hc = self._grad_hess(theta[idx], cand, free)
+            good = np.isfinite(fc) & (fc >= f0[idx] - 1e-9)
+            gain = np.where(good, fc - f0[idx], 0.0)
+            take = idx[good]
+            z[take], f0[take], g[take], H[take] = cand[good], fc[good], gc[good], Hc[good]
+            flat = good & (gain < FLAT_GAIN * np.maximum(1.0, np.abs(fc)))
+            active[idx[flat]] = False                 # a flat ridge: the exact centre does not matter
+            back = idx[~good]
+            t = 0.5
+            while back.size and t >= 1.0 / 64:        # backtracking on the rejected steps
+                cand = z[back].copy()
+                cand[:, free] += t * step[~good][np.isin(idx[~good], back)]
+                fc = self._f(theta[back], cand)
+                ok = np.isfinite(fc) & (fc >= f0[back] - 1e-9)
+                tiny = ok & (fc - f0[back] < FLAT_GAIN * np.maximum(1.0, np.abs(fc)))
+                z[back[ok]], f0[back[ok]] = cand[ok], fc[ok]
+                fresh[back[ok]] = False
+                active[back[tiny]] = False
+                back = back[~ok]
                 t *= 0.5
-            # no step up, or one that gains nothing measurable (a flat ridge): done
-            flat = gain < FLAT_GAIN * np.maximum(1.0, np.abs(f0))
-            active[idx[~accepted | flat]] = False
+            active[back] = False                      # no step up from here
         stale = np.flatnonzero(~fresh)
         if stale.size:
             _, _, H[stale] = self._grad_hess(theta[stale], z[stale], free)

@@ -142,7 +142,7 @@ def integrate_sinh_batched(logf: Callable[[np.ndarray, np.ndarray], tuple[np.nda
         grow = rows[open_end & (half[rows] < n_max)]
         if grow.size == 0:
             break
-        half[grow] = np.minimum(n_max, half[grow] + int(round(1.0 / h_min)))
+        half[grow] = np.minimum(n_max, half[grow] + int(round(2.0 / h_min)))     # reach × e²
     value, inner, _ = trapezoid(np.arange(K), step)
     low = value.copy()
     rel = np.ones(K)
