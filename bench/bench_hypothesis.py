@@ -38,7 +38,7 @@ ROOT = HERE.parent
 DATA = ROOT / "tests" / "data"
 STUDY = ROOT / "src" / "bayesval" / "studies" / "thesis_90deg_turn.toml"
 EPS_SCAN_FACTORS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 4.0)
-REPEATS = 2
+REPEATS = 3
 CHANGE = 1e-9
 
 WORKER = r'''

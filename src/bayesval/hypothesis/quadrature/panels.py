@@ -29,6 +29,7 @@ from bayesval.hypothesis.quadrature.rules import (
     GAUSS_IDX,
     KRONROD_NODES,
     LOG_KRONROD_WEIGHTS,
+    apply_rows,
     logsumexp,
     panel_logs,
     panel_nodes,
@@ -230,8 +231,8 @@ class ThetaPanels:
         c = self.v[panels][:, SAMPLE_NODES] - self.base[panels][:, SAMPLE_NODES]
         c3 = self.v[panels][:, CHECK_NODES] - self.base[panels][:, CHECK_NODES]
         ok_panel = np.isfinite(c).all(axis=1) & np.isfinite(self.base[panels]).all(axis=1)
-        c5 = np.where(ok_panel[:, None], c, 0.0) @ _lagrange(SAMPLE_NODES).T
-        c3 = np.where(ok_panel[:, None], c3, 0.0) @ _lagrange(CHECK_NODES).T
+        c5 = apply_rows(np.where(ok_panel[:, None], c, 0.0), _lagrange(SAMPLE_NODES))
+        c3 = apply_rows(np.where(ok_panel[:, None], c3, 0.0), _lagrange(CHECK_NODES))
         gap = np.abs(c5 - c3)
         open_ = ~self.final[panels]
         take = open_ & ok_panel[:, None] & (gap <= INTERPOLATION_TOL)
@@ -262,8 +263,8 @@ class ThetaPanels:
         if cand.size == 0:
             return np.empty(0)
         v = self.v[idx[cand]]
-        f15 = v @ _interpolation(False).T
-        f7 = v[:, GAUSS_IDX] @ _interpolation(True).T
+        f15 = apply_rows(v, _interpolation(False))
+        f7 = apply_rows(v[:, GAUSS_IDX], _interpolation(True))
         top = f15.max(axis=1, keepdims=True)
         gap = np.where(f15 > top - 20.0, np.abs(f15 - f7), 0.0).max(axis=1)
         bad = cand[gap > KINK_TOL]

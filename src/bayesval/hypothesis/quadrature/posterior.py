@@ -18,7 +18,7 @@ import numpy as np
 
 from bayesval.hypothesis.hdi import highest_density_region, shortest_interval
 from bayesval.hypothesis.quadrature.panels import ThetaPanels
-from bayesval.hypothesis.quadrature.rules import GAUSS_IDX, KRONROD_NODES, KRONROD_WEIGHTS
+from bayesval.hypothesis.quadrature.rules import GAUSS_IDX, KRONROD_NODES, KRONROD_WEIGHTS, apply_rows
 
 #: fine-grid points per panel (both ends included), and in the panels that hold a bound of the HDI
 #: or of the highest-density region (the interpolant is evaluated, no new likelihood evaluations)
@@ -102,7 +102,7 @@ def _panel_grid(edges, logv, mass, start, gauss: bool, n_fine: int):
     theta = mid[:, None] + half[:, None] * t[None, :]
     logd = np.full(theta.shape, -np.inf)
     if finite.any():
-        logd[finite] = nodes[finite] @ _barycentric(n_fine, gauss).T
+        logd[finite] = apply_rows(nodes[finite], _barycentric(n_fine, gauss))
     x_nodes = KRONROD_NODES[GAUSS_IDX] if gauss else KRONROD_NODES
     for p in np.flatnonzero(~finite):          # a support edge inside: linear in the density
         ok = np.isfinite(nodes[p])

@@ -48,6 +48,13 @@ def logsumexp(a: np.ndarray, axis=None, keepdims: bool = False) -> np.ndarray:
     return out if keepdims else (np.squeeze(out, axis=axis) if axis is not None else out.reshape(()))
 
 
+def apply_rows(values: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``values @ matrix.T`` for a small matrix (an interpolation rule applied to each row), by
+    ``einsum``: numpy's own loop, not a multi-threaded BLAS call, which costs more than it saves at
+    these sizes on a machine whose cores are shared."""
+    return np.einsum("pk,nk->pn", values, matrix)
+
+
 def panel_nodes(panels: np.ndarray) -> np.ndarray:
     """The 15 Kronrod nodes of each panel [a, b] (P, 2) → (P, 15)."""
     mid = 0.5 * (panels[:, 0] + panels[:, 1])
