@@ -8,8 +8,9 @@ asks for the whole ε grid first, so that every integral is refined in the same 
 
 The baseline is the source tree of another revision (default: the last one with the former
 ``hypothesis/marginal.py``), exported with ``git archive``; baseline and current run in fresh
-processes, alternated ``REPEATS`` times in the same session, and the report gives the ratio of the
-median wall and CPU times per dataset (ratios, because the machine is shared). It also lists every
+processes with the study workers' single-threaded libraries, alternated ``REPEATS`` times in the
+same session, and the report gives the ratio of the median wall and CPU times per dataset (ratios,
+because the machine is shared). It also lists every
 number of the demo summary
 that moves by more than 1e-9 (HDI bounds, P(θ ≤ ε | y), log10 B01 and decisions) with the new error
 estimate next to it.
@@ -40,6 +41,9 @@ STUDY = ROOT / "src" / "bayesval" / "studies" / "thesis_90deg_turn.toml"
 EPS_SCAN_FACTORS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 4.0)
 REPEATS = 3
 CHANGE = 1e-9
+#: the environment of the study's analysis workers (bayesval.parallel): single-threaded libraries
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+              "NUMBA_NUM_THREADS": "1"}
 
 WORKER = r'''
 import json, sys, time, warnings
@@ -119,7 +123,7 @@ def export(rev: str, dest: Path) -> Path:
 
 def run(src: Path, todo: list[dict]) -> dict:
     payload = json.dumps([{k: c[k] for k in ("key", "family", "eps", "grid")} for c in todo])
-    env = dict(os.environ, PYTHONPATH=str(src))
+    env = dict(os.environ, PYTHONPATH=str(src), **WORKER_ENV)
     res = subprocess.run([sys.executable, "-c", WORKER, payload, str(DATA / "demo_d.npz")], env=env,
                          capture_output=True, text=True, check=True, cwd=tempfile.gettempdir())
     return json.loads(res.stdout.strip().splitlines()[-1])

@@ -50,8 +50,8 @@ def logsumexp(a: np.ndarray, axis=None, keepdims: bool = False) -> np.ndarray:
 
 def apply_rows(values: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``values @ matrix.T`` for a small matrix (an interpolation rule applied to each row), by
-    ``einsum``: numpy's own loop, not a multi-threaded BLAS call, which costs more than it saves at
-    these sizes on a machine whose cores are shared."""
+    ``einsum``: numpy's own loop, not a BLAS call whose threads (outside the study's single-threaded
+    workers) cost more than they save at these sizes on shared cores."""
     return np.einsum("pk,nk->pn", values, matrix)
 
 
