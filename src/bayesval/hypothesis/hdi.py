@@ -102,28 +102,50 @@ def _level_mass(x0, x1, p0, p1, c):
 
 def highest_density_region(theta, density, cdf, prob: float) -> list[tuple[float, float]]:
     """{θ : p(θ) ≥ c} with the level c chosen so that it holds ``prob`` (density linear between the
-    grid points; bisection on c), as a list of disjoint intervals in ascending order."""
+    grid points; c bracketed by the piecewise-constant level, then regula falsi), as a list of
+    disjoint intervals in ascending order."""
     x, p, F = _sorted(theta, density, cdf)
     total = F[-1] - F[0]
     x0, x1, p0, p1 = x[:-1], x[1:], p[:-1], p[1:]
     keep = x1 > x0
     x0, x1, p0, p1 = x0[keep], x1[keep], p0[keep], p1[keep]
-    lo, hi = 0.0, float(p.max())
     target = prob * total
     cmin, cmax = np.minimum(p0, p1), np.maximum(p0, p1)
-    fixed = 0.0                                  # mass of the cells wholly above every c left
-    act = np.arange(x0.size)
-    for it in range(60):
-        c = 0.5 * (lo + hi)
-        if _level_mass(x0[act], x1[act], p0[act], p1[act], c)[0].sum() + fixed >= target:
-            lo = c
+    # the level of the piecewise-constant density (cells sorted by their mean) brackets the level
+    mean = 0.5 * (p0 + p1)
+    order = np.argsort(-mean, kind="stable")
+    k = int(np.searchsorted(np.cumsum((mean * (x1 - x0))[order]), target))
+    c0 = float(mean[order[min(k, order.size - 1)]])
+    lo, hi = 0.5 * c0, min(2.0 * c0, float(p.max()))
+
+    def mass(c, act, fixed):
+        return _level_mass(x0[act], x1[act], p0[act], p1[act], c)[0].sum() + fixed
+
+    every = np.arange(x0.size)
+    if not (mass(lo, every, 0.0) >= target >= mass(hi, every, 0.0)):
+        lo, hi = 0.0, float(p.max())
+    # cells wholly above the bracket count in full, cells wholly below it not at all
+    above = cmin >= hi
+    fixed = float(np.sum(0.5 * (p0[above] + p1[above]) * (x1[above] - x0[above])))
+    act = every[~above & (cmax >= lo)]
+    # Illinois (regula falsi) on the mass above c − target: monotone and smooth in c
+    g_lo, g_hi = mass(lo, act, fixed) - target, mass(hi, act, fixed) - target
+    side = 0
+    for _ in range(100):
+        if hi - lo <= 1e-13 * hi or g_lo == 0.0:
+            break
+        c = hi - g_hi * (hi - lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * (lo + hi)
+        if not lo < c < hi:
+            c = 0.5 * (lo + hi)
+        g = mass(c, act, fixed) - target
+        if g >= 0:
+            lo, g_lo = c, g
+            g_hi = 0.5 * g_hi if side == -1 else g_hi
+            side = -1
         else:
-            hi = c
-        if it % 8 == 7:                          # cells decided for every c in [lo, hi] leave the search
-            above = cmin[act] >= hi
-            up = act[above]
-            fixed += float(np.sum(0.5 * (p0[up] + p1[up]) * (x1[up] - x0[up])))
-            act = act[~above & (cmax[act] >= lo)]
+            hi, g_hi = c, g
+            g_lo = 0.5 * g_lo if side == 1 else g_lo
+            side = 1
     _, frac = _level_mass(x0, x1, p0, p1, lo)
     inside = frac > 0
     out: list[tuple[float, float]] = []
