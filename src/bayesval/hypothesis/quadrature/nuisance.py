@@ -45,7 +45,7 @@ INNER_TOL = 1e-4
 #: tails of the outer coordinate (a GH rule off its centre there shows in the GH order difference)
 INNER_ITER = 8
 #: default Gauss–Hermite order sequences, by number of nuisance parameters (cost: order^D per node)
-GH_ORDERS = {1: (6, 12, 24), 2: (3, 5, 7), 3: (2, 3, 4)}
+GH_ORDERS = {1: (6, 12, 24), 2: (3, 5, 7, 9), 3: (2, 3, 4)}
 #: inner Gauss–Hermite orders of the adaptive rule, by number of inner dimensions
 INNER_ORDERS = {1: (4, 6), 2: (3, 5)}
 _KEY_STRIDE = 1e7                     # > the span of the standardised outer coordinate

@@ -382,16 +382,17 @@ def _lagrange(nodes: np.ndarray) -> np.ndarray:
     return _lagrange_cached(tuple(int(i) for i in nodes))
 
 
-def mode_and_scale(nuisance: NuisanceIntegral, lower: float = 0.0, upper: float = 1.0) -> tuple[float, float]:
+def mode_and_scale(nuisance: NuisanceIntegral, lower: float = 0.0, upper: float = 1.0,
+                   n_grid: int = 17, n_zoom: int = 9, rounds: int = 4) -> tuple[float, float]:
     """Approximate mode of m(θ) on [lower, upper] and the posterior scale there (1/√curvature),
-    from the Laplace approximation of log m(θ)."""
-    grid = np.linspace(lower, upper, 33)
-    v = nuisance.laplace(grid)
+    from the Laplace approximation of log m(θ): the best of ``n_grid`` points, then ``rounds`` of
+    ``n_zoom`` points over the bracket around the best (each round shrinks it fourfold)."""
+    g = np.linspace(lower, upper, n_grid)
+    v = nuisance.laplace(g)
     k = int(np.argmax(v))
-    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-    g = grid
-    for _ in range(3):                 # shrink the bracket around the best point, 17 points at a time
-        g = np.linspace(lo, hi, 17)
+    lo, hi = g[max(k - 1, 0)], g[min(k + 1, g.size - 1)]
+    for _ in range(rounds):
+        g = np.linspace(lo, hi, n_zoom)
         gv = nuisance.laplace(g)
         k = int(np.argmax(gv))
         lo, hi = g[max(k - 1, 0)], g[min(k + 1, g.size - 1)]
