@@ -175,6 +175,24 @@ def test_multimodal_offtracking_is_flagged_as_a_knife_edge():
     assert sum(b - a for a, b in r.hdi_region) < r.hdi[1] - r.hdi[0]
 
 
+def test_a_log_likelihood_no_density_can_reach_is_a_numerical_failure():
+    """A log-density that cancels catastrophically (exponnorm's former false maxima) gives values
+    above the 745 nats per observation any float64 density is limited to: never a decision."""
+    class Garbage(KnownSigmaNormal):
+        name = "test_norm_with_false_maxima"
+
+        def loglike_function(self, y, constants=None, parameterisation="location"):
+            base = super().loglike_function(y, constants, parameterisation)
+            return lambda theta, nuisance=None: base(theta) + 1e300 * np.exp(-((theta - 0.2) / 1e-3) ** 2)
+
+    y = data(0.03, SIGMA, 300)
+    mc = model_comparison(y, Garbage(SIGMA), 0.06)
+    assert mc.numerical == "failed" and mc.decision == "inconclusive"
+    assert "float64 density" in mc.numerical_reason
+    pe = parameter_estimation(y, Garbage(SIGMA), 0.06, random_seed=0)
+    assert pe.numerical == "failed" and pe.decision == "inconclusive"
+
+
 def test_results_serialise_their_new_fields():
     fam = KnownSigmaNormal(SIGMA)
     y = data(0.03, SIGMA, 300)

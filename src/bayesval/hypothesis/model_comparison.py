@@ -158,7 +158,7 @@ def _from_split(ev: DatasetEvidence, split: Split, prior_h0: float, threshold: f
         notes.append(f"the likelihood of {fam.name} is zero on all of {empty}: B01 = {value} exactly")
     d.messages = [f"quadrature error estimate of log10 B01: {err:.3g}"]
     return _finish(fam, eps, "default", log10_bf01, err, None, prior_h0, threshold, d, warnings, notes,
-                   log_marginal_h0=float(ln_h0), log_marginal_h1=float(ln_h1),
+                   failed=ev.likelihood_failure(), log_marginal_h0=float(ln_h0), log_marginal_h1=float(ln_h1),
                    log_evidence=float(total.log_value), log_evidence_error=float(total.error), evidence=ev)
 
 

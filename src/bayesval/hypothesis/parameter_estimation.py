@@ -165,7 +165,7 @@ def _quadrature(ev: DatasetEvidence, eps: float, hdi_prob: float, chains: int, d
                f"P(θ ≤ ε) are unaffected, the posterior predictive check rests on few distinct draws")
         d.messages.append(msg)
         notes.append(msg)
-    failed = _numerical_failure(hdi, err, total.error, decision, eps)
+    failed = ev.likelihood_failure() or _numerical_failure(hdi, err, total.error, decision, eps)
     knife, reasons = _knife_edge(post, hdi, err, region, eps, hdi_prob, decision)
     if knife:
         warnings.append("knife edge: " + "; ".join(reasons))

@@ -61,6 +61,10 @@ class ParameterEstimationResult:
     notes: list[str] = field(default_factory=list)         # cannot change the decision
     evidence: Any = field(default=None, repr=False)        # the DatasetEvidence (quadrature), reusable
 
+    def __getstate__(self) -> dict:
+        """Pickled without ``evidence`` (a reusable cache, no part of the result sent between processes)."""
+        return dict(self.__dict__, evidence=None)
+
     @property
     def multimodal(self) -> bool:
         """Whether the highest-density region has more than one interval."""
@@ -107,6 +111,10 @@ class ModelComparisonResult:
     numerical_reason: str | None = None
     notes: list[str] = field(default_factory=list)         # cannot change the decision
     evidence: Any = field(default=None, repr=False)        # the DatasetEvidence (default method)
+
+    def __getstate__(self) -> dict:
+        """Pickled without ``evidence`` (a reusable cache, no part of the result sent between processes)."""
+        return dict(self.__dict__, evidence=None)
 
     def to_dict(self) -> dict:
         return jsonable({"family": self.family, "eps": self.eps, "method": self.method,

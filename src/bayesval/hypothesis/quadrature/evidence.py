@@ -35,6 +35,9 @@ LN10 = math.log(10.0)
 MAX_QUADRATURE_NUISANCE = 3
 #: relative accuracy of every integral (θ rule and nuisance rule each)
 RTOL = 1e-3
+#: a float64 density is at most ~1.8e308 and its scale at least ~5e-324: no log-density of one
+#: observation exceeds log(1/5e-324) ≈ 744.4 nats; more is a numerical failure of the density
+MAX_LOG_DENSITY = 745.0
 #: the HDI bounds are refined until their error estimate is below this share of the HDI's width
 HDI_RTOL = 1e-3
 MAX_HDI_ROUNDS = 6
@@ -238,6 +241,24 @@ class DatasetEvidence:
                     **kw) -> JointDraws:
         """``n`` draws of (θ, η) from p(θ, η | y) (sampling-importance-resampling)."""
         return joint_draws(self.model, self.posterior(hdi_prob), n, rng, **kw)
+
+    def likelihood_failure(self) -> str:
+        """Why the log-likelihood values integrated so far cannot be a density's, or '': above
+        MAX_LOG_DENSITY nats per observation (plus the nuisance priors' share), or +∞ — the false
+        maxima of a log-density that cancels catastrophically, for instance."""
+        if self._panels is None:
+            return ""
+        v = self._panels.v[np.isfinite(self._panels.v) | (self._panels.v > 0)]
+        if v.size == 0:
+            return ""
+        peak = float(np.max(v))
+        limit = MAX_LOG_DENSITY * self.y.size + 50.0 * self.model.n_nuisance
+        if not peak <= limit:
+            return (f"the log-likelihood of {self.family.name} reaches {peak:.3g} nats on these "
+                    f"{self.y.size} values, more than any float64 density can reach "
+                    f"({MAX_LOG_DENSITY:g} nats per value): a numerical failure of its log-density, "
+                    "not evidence")
+        return ""
 
     @property
     def n_evaluations(self) -> int:

@@ -82,6 +82,19 @@ class StatisticalModel:
             self.constants = self.family.constants(self.y)
         if self.priors is None:
             self.priors = dict(self.family.nuisance_priors(self.y))
+        self.n_evals = 0
+        self._prepare()
+
+    def __getstate__(self) -> dict:
+        """Pickled without the prepared log-likelihood (a closure); it is prepared again on load."""
+        return {k: v for k, v in self.__dict__.items() if k not in ("_ll", "collapsed")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._prepare()
+
+    def _prepare(self) -> None:
+        """The log-likelihood of these data, prepared once (or the nuisance integrated out)."""
         self.collapsed = self.family.collapsed_nuisance(self.y, self.constants, self.parameterisation) \
             if self.priors else None
         if self.collapsed is not None:
@@ -90,7 +103,6 @@ class StatisticalModel:
         else:
             self.names = list(self.priors)
             self._ll = self.family.loglike_function(self.y, self.constants, self.parameterisation)
-        self.n_evals = 0
 
     @property
     def n_nuisance(self) -> int:
