@@ -101,8 +101,9 @@ def _table(out: dict):
           else f"log10 B01 undefined ({f['log10_bf01_reason']})")
     t.add_row(f"{f['name']}: model comparison", f"{bf}; κ = {100 * f['kappa']:.2f} %", f["decision_mc"])
     for w in f.get("families") or []:
+        p_h0 = "not computed (weight too small to matter)" if w["p_h0"] is None else f"{w['p_h0']:.3g}"
         t.add_row(f"  family {w['family']}", f"log evidence {w['log_evidence']:.6g}, weight "
-                  f"{w['weight']:.3g}, P(H0 | d) = {w['p_h0']:.3g}", "")
+                  f"{w['weight']:.3g}, P(H0 | d) = {p_h0}", "")
     pe, mc, ppc = out["parameter_estimation"], out["model_comparison"], out["ppc"]
     if pe is not None:
         plo, phi = pe["hdi"]

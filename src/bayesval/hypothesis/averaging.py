@@ -35,15 +35,16 @@ from bayesval.hypothesis.functionals import (
     Functional,
     FunctionalResult,
     H0Probability,
-    _log_evidence,
     checked_data,
     family_functional,
     is_point_mass,
     parse_functional,
     point_mass,
+    prior_h0_probability,
     summarise,
 )
 from bayesval.hypothesis.hdi import hdi_of_draws
+from bayesval.hypothesis.quadrature import EvidenceSet
 
 __all__ = ["DEFAULT_TOP_K", "EVIDENCE_SLACK", "MAX_EVIDENCE_ERROR", "averaged_functional",
            "mixture_probability", "model_weights"]
@@ -54,6 +55,9 @@ DEFAULT_TOP_K = 5
 EVIDENCE_SLACK = 2.0
 #: error estimate (nats) of a log evidence above which the family is dropped (weights ∝ e^(log Z))
 MAX_EVIDENCE_ERROR = 0.5
+#: a family whose weight is below this enters the average by its prior only (its posterior could move
+#: P(H0 | y) by less than its weight); the weights at n = 1000 usually put all but 1e-10 on one family
+WEIGHT_FLOOR = 1e-9
 
 
 def model_weights(log_evidence: np.ndarray, log_prior: np.ndarray | None = None) -> np.ndarray:
@@ -104,8 +108,9 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
                         hdi_prob: float = 0.95, prior_h0: float = 0.5,
                         threshold: float = DEFAULT_THRESHOLD, draws: int = 1000, chains: int = 4,
                         prior_draws: int = DEFAULT_PRIOR_DRAWS, random_seed: int | None = None,
-                        source: str = "argument") -> FunctionalResult:
-    """PE and MC on ``functional`` averaged over the top-``k`` families (module docstring).
+                        source: str = "argument", evidences: EvidenceSet | None = None) -> FunctionalResult:
+    """PE and MC on ``functional`` averaged over the top-``k`` families (module docstring); the
+    quadrature of each family from ``evidences`` where the caller shares one for the dataset.
 
     ``ranking`` — a :class:`~bayesval.likelihood.ranking.Ranking` of ``y`` to reuse (else computed,
     over ``families`` if given); ``priors`` the nuisance-prior scheme of every family (``"default"`` or
@@ -134,17 +139,21 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
         ranking = rank_families(y, families, source=source)
     from bayesval.likelihood.families import get_family
 
+    evidences = EvidenceSet(y, source) if evidences is None else evidences
     seeds = np.random.SeedSequence(random_seed).generate_state(len(ranking.ranked) + 1)
-    members: list[FunctionalResult] = []
-    log_z: list[float] = []
+    kept: list[tuple[int, object, float]] = []          # (rank, family, log evidence)
     skipped: list[str] = []
     for i, row in enumerate(ranking.ranked):
-        if len(members) == k:
+        if len(kept) == k:
             break
         fam = get_family(row.family, priors=priors)
         try:
-            lz, err = _log_evidence(fam, y, eps, parameterisation)
+            ev = evidences.of(fam, parameterisation)
+            failure = ev.likelihood_failure()
+            lz, err = ev.log_evidence, ev.log_evidence_error
             fit = ranking.fits.get(row.family)
+            if failure:
+                raise FloatingPointError(failure)
             if not math.isfinite(lz):
                 raise FloatingPointError(f"log evidence {lz}")
             if err > MAX_EVIDENCE_ERROR:
@@ -153,32 +162,63 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
             if fit is not None and lz > fit.loglik + EVIDENCE_SLACK:
                 raise FloatingPointError(f"log evidence {lz:.6g} exceeds the maximised log-likelihood "
                                          f"{fit.loglik:.6g}: the quadrature failed")
-            res = family_functional(y, fam, f, eps, parameterisation=parameterisation, hdi_prob=hdi_prob,
-                                    prior_h0=prior_h0, threshold=threshold, draws=draws, chains=chains,
-                                    prior_draws=prior_draws, random_seed=int(seeds[i]), source=source)
         except (BayesvalError, ArithmeticError, ValueError, IndexError) as exc:
             reason = exc.reason if isinstance(exc, ParameterError) else str(exc)
             skipped.append(f"{row.family}: {type(exc).__name__}: {reason}")
             continue
+        kept.append((i, fam, lz))
+    if not kept:
+        raise ParameterError("family", "auto", "no family of the ranking gives its evidence: "
+                             + "; ".join(skipped), source)
+
+    w_all = model_weights(np.array([lz for _, _, lz in kept]))
+    members: list[FunctionalResult] = []
+    log_z: list[float] = []
+    priors_h0: list[H0Probability | None] = []
+    rows: list[FamilyWeight] = []
+    negligible = 0.0
+    for j in np.argsort(-w_all, kind="stable"):         # the heaviest first; the table in rank order
+        (i, fam, lz), wk = kept[j], w_all[j]
+        if wk < WEIGHT_FLOOR and members:
+            # its posterior changes P(H0 | y) by less than its weight: only its prior is needed
+            prior, _, _ = prior_h0_probability(f, fam, y, eps, parameterisation, prior_draws, int(seeds[i]))
+            priors_h0.append(prior)
+            rows.append(FamilyWeight(fam.name, lz, float(wk), math.nan))
+            negligible += float(wk)
+            continue
+        try:
+            res = family_functional(y, fam, f, eps, parameterisation=parameterisation, hdi_prob=hdi_prob,
+                                    prior_h0=prior_h0, threshold=threshold, draws=draws, chains=chains,
+                                    prior_draws=prior_draws, random_seed=int(seeds[i]), source=source,
+                                    evidences=evidences)
+        except (BayesvalError, ArithmeticError, ValueError, IndexError) as exc:
+            reason = exc.reason if isinstance(exc, ParameterError) else str(exc)
+            skipped.append(f"{fam.name}: {type(exc).__name__}: {reason}")
+            continue
         members.append(res)
         log_z.append(lz)
+        priors_h0.append(res.prior)
+        rows.append(FamilyWeight(fam.name, lz, float(wk), res.p_h0))
     if not members:
-        raise ParameterError("family", "auto", "no family of the ranking gives the functional and its "
-                             "evidence: " + "; ".join(skipped), source)
+        raise ParameterError("family", "auto", "no family of the ranking gives the functional: "
+                             + "; ".join(skipped), source)
+    order = [r.family for r in ranking.ranked]
+    rows.sort(key=lambda r: order.index(r.family))
 
-    w = model_weights(np.array(log_z))
+    w = model_weights(np.array(log_z))                  # renormalised over the members computed
     posterior = mixture_probability([m.posterior for m in members], w)
-    priors = [m.prior for m in members]
     prior, no_prior = None, None
-    if all(p is not None for p in priors):
-        prior = mixture_probability(priors, np.full(len(priors), 1.0 / len(priors)))
+    if all(p is not None for p in priors_h0):
+        prior = mixture_probability(priors_h0, np.full(len(priors_h0), 1.0 / len(priors_h0)))
     else:
-        no_prior = "; ".join(f"{m.family}: {m.log10_bf01_reason}" for m in members if m.prior is None)
+        no_prior = "; ".join(f"{m.family}: {m.log10_bf01_reason}" for m in members if m.prior is None) \
+            or "a family's prior gives no probability of H0"
     rng = np.random.default_rng(int(seeds[-1]))
     mixture = _mixture_draws(members, w, max(m.draws.size for m in members), rng)
-    rows = [FamilyWeight(m.family, lz, float(wk), m.p_h0)
-            for m, lz, wk in zip(members, log_z, w, strict=True)]
-    notes = [f"averaged over {len(members)} families by their exact evidence (uniform model prior)"]
+    notes = [f"averaged over {len(rows)} families by their exact evidence (uniform model prior)"]
+    if negligible:
+        notes.append(f"families of weight < {WEIGHT_FLOOR:g} (together {negligible:.2g}) enter by their "
+                     "prior only: their posteriors could move P(H0 | y) by less than that")
     notes += [f"skipped {s}" for s in skipped]
     notes += [f"{m.family}: {n}" for m in members for n in m.notes
               if not n.startswith(("exact quadrature", "P(H0 | y) from"))]

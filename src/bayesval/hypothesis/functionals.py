@@ -51,6 +51,7 @@ from bayesval.hypothesis._inputs import as_data, as_eps, as_family, check_probab
 from bayesval.hypothesis.decisions import DEFAULT_THRESHOLD, Decision, decide, interval_decision
 from bayesval.hypothesis.evidence import confidence
 from bayesval.hypothesis.hdi import hdi_of_draws
+from bayesval.hypothesis.quadrature import DatasetEvidence, EvidenceSet
 from bayesval.likelihood.base import Family, Parameterisation, Prior
 from bayesval.serialize import jsonable
 
@@ -204,7 +205,8 @@ class H0Probability:
 
     @property
     def p0(self) -> float:
-        return float(math.exp(self.log_p0))
+        """P(H0), clipped to [0, 1] (its log may round a hair above 0)."""
+        return float(min(1.0, math.exp(self.log_p0)))
 
     @property
     def log_odds(self) -> float:
@@ -376,24 +378,22 @@ def point_mass(y0: float, functional: Functional, eps: float, family: str, n: in
 
 
 # --------------------------------------------------------------------------------------------
-# Adapters to the quadrature and parameter-estimation API (the one place to rewire)
+# The quadrature of one dataset under one family (shared through an EvidenceSet)
 # --------------------------------------------------------------------------------------------
-def _evidence_split(family: Family, y: np.ndarray, eps: float,
-                    parameterisation: Parameterisation) -> tuple[float, float, float]:
+def evidence_of(family: Family, y: np.ndarray, parameterisation: Parameterisation,
+                evidences: EvidenceSet | None, source: str = "argument") -> DatasetEvidence:
+    """The dataset's evidence object under ``family``: from ``evidences`` where the caller shares one
+    (the study shares it between the thesis's tests, the functionals and the family average)."""
+    if evidences is not None:
+        return evidences.of(family, parameterisation)
+    return DatasetEvidence(y, family, parameterisation, source=source)
+
+
+def _evidence_split(ev: DatasetEvidence, eps: float) -> tuple[float, float, float]:
     """(ln ∫_0^ε m(θ) dθ, ln ∫_ε^1 m(θ) dθ, error estimate in nats): the evidence of θ ≤ ε and
     θ > ε under θ ~ U(0, 1), nuisance integrated out (§4.4)."""
-    from bayesval.hypothesis.marginal import split_evidence
-
-    split = split_evidence(family, y, eps, parameterisation)
+    split = ev.split(eps)
     return float(split.h0.log_value), float(split.h1.log_value), float(split.h0.error + split.h1.error)
-
-
-def _log_evidence(family: Family, y: np.ndarray, eps: float,
-                  parameterisation: Parameterisation = "location") -> tuple[float, float]:
-    """(ln p(y | family), its error estimate in nats): the total evidence ln ∫_0^1 m(θ) dθ under
-    the full prior θ ~ U(0, 1)."""
-    log_a0, log_a1, err = _evidence_split(family, y, eps, parameterisation)
-    return float(np.logaddexp(log_a0, log_a1)), err
 
 
 @dataclass
@@ -407,18 +407,20 @@ class _Posterior:
     warnings: list[str]
 
 
-def _posterior(family: Family, y: np.ndarray, eps: float, hdi_prob: float,
-               parameterisation: Parameterisation, draws: int, chains: int,
+def _posterior(ev: DatasetEvidence, eps: float, hdi_prob: float, draws: int, chains: int,
                random_seed: int | None) -> _Posterior:
     """The posterior of θ (HDI, mean) and ``chains × draws`` joint draws (θ, η)."""
     from bayesval.hypothesis.parameter_estimation import parameter_estimation
     from bayesval.hypothesis.sampling import THETA
 
-    pe = parameter_estimation(y, family, eps, hdi_prob, parameterisation=parameterisation, draws=draws,
-                              chains=chains, random_seed=random_seed)
+    fam, y = ev.family, ev.y
+    pe = parameter_estimation(y, fam, eps, hdi_prob, parameterisation=ev.parameterisation, draws=draws,
+                              chains=chains, random_seed=random_seed, evidence=ev)
+    if pe.numerical == "failed":
+        raise FloatingPointError(f"the quadrature of {fam.name} failed: {pe.numerical_reason}")
     post = pe.idata.posterior
     theta = post[THETA].values.ravel()
-    nuisance = {k: post[k].values.ravel() for k in family.nuisance_priors(y) if k in post}
+    nuisance = {k: post[k].values.ravel() for k in fam.nuisance_priors(y) if k in post}
     ess = pe.diagnostics.ess_bulk_min
     return _Posterior(tuple(pe.hdi), float(pe.posterior_mean), theta, nuisance,
                       float(theta.size if ess is None or not np.isfinite(ess) else ess),
@@ -545,8 +547,9 @@ def family_functional(y, family: Family | str, functional: str | Functional, eps
                       parameterisation: Parameterisation = "location", hdi_prob: float = 0.95,
                       prior_h0: float = 0.5, threshold: float = DEFAULT_THRESHOLD, draws: int = 1000,
                       chains: int = 4, prior_draws: int = DEFAULT_PRIOR_DRAWS, random_seed: int | None = None,
-                      source: str = "argument") -> FunctionalResult:
-    """PE and MC on ``functional`` under one likelihood family.
+                      source: str = "argument", evidences: EvidenceSet | None = None) -> FunctionalResult:
+    """PE and MC on ``functional`` under one likelihood family (its quadrature from ``evidences`` where
+    the caller shares one for the dataset).
 
     The model is the family's statistical model of §4.4 with θ ~ U(0, 1) in ``parameterisation``
     ("location": the thesis model, θ = θ_l; "mean": θ = E[d], thesis §6.3), one model for every
@@ -580,10 +583,10 @@ def family_functional(y, family: Family | str, functional: str | Functional, eps
         if f.kind == "location" and not exact:
             raise ParameterError("functional", "location", f"θ_l of {fam.name} is not a parameter of its "
                                  f"'{parameterisation}' model", source)
+        ev = evidence_of(fam, y, parameterisation, evidences, source)
         if exact:
-            return _exact(f, fam, y, eps, parameterisation, draws, chains, random_seed, source, common)
-        return _from_draws(f, fam, y, eps, parameterisation, draws, chains, prior_draws, random_seed,
-                           source, common)
+            return _exact(f, ev, eps, draws, chains, random_seed, source, common)
+        return _from_draws(f, ev, eps, draws, chains, prior_draws, random_seed, source, common)
     except ParameterError as exc:
         if exc.field == "parameterisation":       # e.g. the Cauchy has no mean
             raise ParameterError("functional", str(f), f"undefined for {fam.name} in the "
@@ -591,14 +594,18 @@ def family_functional(y, family: Family | str, functional: str | Functional, eps
         raise
 
 
-def _exact(f: Functional, fam: Family, y: np.ndarray, eps: float, parameterisation: Parameterisation,
-           draws: int, chains: int, random_seed: int | None, source: str, common: dict) -> FunctionalResult:
+def _exact(f: Functional, ev: DatasetEvidence, eps: float, draws: int, chains: int, random_seed: int | None,
+           source: str, common: dict) -> FunctionalResult:
     """The functional is θ: P(H0 | y) = ∫_0^ε m / ∫_0^1 m, prior probability ε, B01 their odds ratio."""
-    log_a0, log_a1, qerr = _evidence_split(fam, y, eps, parameterisation)
+    fam, y, parameterisation = ev.family, ev.y, ev.parameterisation
+    log_a0, log_a1, qerr = _evidence_split(ev, eps)
     if log_a0 == log_a1 == -math.inf:
         raise ParameterError("y", f"{y.size} values", f"the likelihood of {fam.name} is zero for every θ "
                              f"in [0, 1]", source)
-    post = _posterior(fam, y, eps, common["hdi_prob"], parameterisation, draws, chains, random_seed)
+    failure = ev.likelihood_failure()
+    if failure:
+        raise FloatingPointError(f"the quadrature of {fam.name} failed: {failure}")
+    post = _posterior(ev, eps, common["hdi_prob"], draws, chains, random_seed)
     notes = [f"exact quadrature: {f.symbol} is θ ~ U(0, 1) of the '{parameterisation}' model"]
     return summarise(f, fam.name, eps, y.size, posterior=H0Probability.exact(log_a0, log_a1),
                      prior=H0Probability(math.log(eps), math.log1p(-eps)), no_prior_reason=None,
@@ -606,11 +613,11 @@ def _exact(f: Functional, fam: Family, y: np.ndarray, eps: float, parameterisati
                      notes=notes + post.warnings, log10_bf01_error=qerr / LN10, **common)
 
 
-def _from_draws(f: Functional, fam: Family, y: np.ndarray, eps: float, parameterisation: Parameterisation,
-                draws: int, chains: int, prior_draws: int, random_seed: int | None, source: str,
-                common: dict) -> FunctionalResult:
+def _from_draws(f: Functional, ev: DatasetEvidence, eps: float, draws: int, chains: int, prior_draws: int,
+                random_seed: int | None, source: str, common: dict) -> FunctionalResult:
     """The functional of the joint posterior draws; its prior probability of H0 from prior draws."""
-    post = _posterior(fam, y, eps, common["hdi_prob"], parameterisation, draws, chains, random_seed)
+    fam, y, parameterisation = ev.family, ev.y, ev.parameterisation
+    post = _posterior(ev, eps, common["hdi_prob"], draws, chains, random_seed)
     constants = fam.constants(y)
     values = functional_values(f, fam, post.theta, post.nuisance, constants, eps, parameterisation,
                                _start_bracket(y, f))
@@ -626,22 +633,38 @@ def _from_draws(f: Functional, fam: Family, y: np.ndarray, eps: float, parameter
     values, in_h0 = values[keep], in_h0[keep].astype(bool)
     posterior = H0Probability.from_draws(in_h0, post.ess * keep.mean())
 
-    rng = np.random.default_rng(None if random_seed is None else [random_seed, 1])
-    theta0 = rng.uniform(0.0, 1.0, prior_draws)
-    eta0 = {k: _prior_draws(p, prior_draws, rng) for k, p in fam.nuisance_priors(y).items()}
-    prior_in_h0 = family_h0(f, fam, theta0, eta0, constants, eps, None, parameterisation)
-    valid = np.isfinite(prior_in_h0)
-    prior, no_prior = None, None
-    if valid.sum() >= 2:
-        prior = H0Probability.from_draws(prior_in_h0[valid].astype(bool))
-        if not valid.all():
-            notes.append(f"{100 * (1 - valid.mean()):.1f} % of the prior draws define no distribution "
-                         f"(zero likelihood); P(H0) is taken over the rest, as the posterior is")
-    else:
-        no_prior = f"the prior of {fam.name} gives no value of {f.symbol} in {prior_draws} draws"
+    prior, no_prior, prior_notes = prior_h0_probability(f, fam, y, eps, parameterisation, prior_draws,
+                                                        random_seed)
+    notes += prior_notes
     return summarise(f, fam.name, eps, y.size, posterior=posterior, prior=prior, no_prior_reason=no_prior,
                      hdi=hdi_of_draws(values, common["hdi_prob"]), posterior_mean=float(np.mean(values)),
                      draws=values, method="draws", notes=notes, **common)
+
+
+def prior_h0_probability(f: Functional, fam: Family, y: np.ndarray, eps: float,
+                         parameterisation: Parameterisation = "location",
+                         prior_draws: int = DEFAULT_PRIOR_DRAWS, random_seed: int | None = None,
+                         ) -> tuple[H0Probability | None, str | None, list[str]]:
+    """The prior probability of H0 under the family's model (θ ~ U(0, 1), the nuisance priors): exact
+    (ε) where the functional is θ, else the share of ``prior_draws`` draws of the prior in H0 —
+    restricted, as the posterior is, to parameters that define a distribution. Returns (the
+    probability or None, the reason where None, notes). Needs no posterior."""
+    exact = f.exact_parameterisation is not None and _same_model(fam, y, f.exact_parameterisation,
+                                                                 parameterisation)
+    if exact:
+        return H0Probability(math.log(eps), math.log1p(-eps)), None, []
+    rng = np.random.default_rng(None if random_seed is None else [random_seed, 1])
+    theta0 = rng.uniform(0.0, 1.0, prior_draws)
+    eta0 = {k: _prior_draws(p, prior_draws, rng) for k, p in fam.nuisance_priors(y).items()}
+    prior_in_h0 = family_h0(f, fam, theta0, eta0, fam.constants(y), eps, None, parameterisation)
+    valid = np.isfinite(prior_in_h0)
+    if valid.sum() < 2:
+        return None, f"the prior of {fam.name} gives no value of {f.symbol} in {prior_draws} draws", []
+    notes = []
+    if not valid.all():
+        notes.append(f"{100 * (1 - valid.mean()):.2g} % of the prior draws define no distribution "
+                     "(zero likelihood); P(H0) is taken over the rest, as the posterior is")
+    return H0Probability.from_draws(prior_in_h0[valid].astype(bool)), None, notes
 
 
 def functional_hypothesis(y, functional: str | Functional, eps: float, family: Family | str = "auto",

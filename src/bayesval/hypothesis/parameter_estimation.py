@@ -176,7 +176,7 @@ def _quadrature(ev: DatasetEvidence, eps: float, hdi_prob: float, chains: int, d
         warnings.append("decision 'valid' comes from a run that failed its diagnostics")
     return ParameterEstimationResult(
         family=fam.name, eps=eps, hdi=hdi, hdi_prob=hdi_prob, hdi_mcse=err,
-        p_h0=float(math.exp(split.log_p_h0)),
+        p_h0=float(min(1.0, math.exp(split.log_p_h0))),
         decision=decision, method="quadrature", diagnostics=d, posterior_mean=post.mean, warnings=warnings,
         idata=idata, hdi_region=region, region_decision=rope_decision((region[0][0], region[-1][1]), eps),
         modes=[float(m) for m in post.modes()], knife_edge=knife,

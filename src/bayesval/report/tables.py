@@ -221,6 +221,10 @@ def mc_decision_table(case: TestCaseRecord) -> Table:
                   "In thesis decision"], rows, notes)
 
 
+def _p_text(f) -> str:
+    return {"lower": "≥ ", "upper": "≤ "}.get(f.p_h0_bound or "", "") + fmt(f.p_h0, 3)
+
+
 def _bf_text(f) -> str:
     if f.log10_bf01 is None:
         return "–"
@@ -250,13 +254,13 @@ def verdict_table(case: TestCaseRecord) -> Table:
             percent(g.share_within_eps) if g else "–",
             fmt(g.sample_mean, 3) if g else "–",
             f"[{fmt(f.hdi[0], 3)}, {fmt(f.hdi[1], 3)}]" if f else "–",
-            fmt(f.p_h0, 3) if f else "–",
+            _p_text(f) if f else "–",
             m.decision("parameter_estimation").capitalize(),
             _bf_text(f) if f else "–",
             percent(f.kappa, 1) if f else "–",
             m.decision("model_comparison").capitalize(),
             "agrees" if g is None or g.agrees else "DISAGREES",
-            thesis,
+            thesis + ("" if g is None or g.thesis_agrees else " (guard DISAGREES)"),
             yes_no(m.included),
         ])
         warn = [str(n) for n in m.warnings if n.affects_decision]
@@ -288,7 +292,7 @@ def beside_table(case: TestCaseRecord) -> Table:
             fams = ", ".join(f"{w.family} {percent(w.weight, 1)}" for w in (f.families or [])
                              if w.weight >= 1e-3)
             rows.append([m.label, _inference(f.family), f.h0, f"[{fmt(f.hdi[0], 3)}, {fmt(f.hdi[1], 3)}]",
-                         fmt(f.p_h0, 3), f.decision_pe.capitalize(), _bf_text(f), percent(f.kappa, 1),
+                         _p_text(f), f.decision_pe.capitalize(), _bf_text(f), percent(f.kappa, 1),
                          f.decision_mc.capitalize(), fams or "–"])
     return Table(f"{case.name}: the same hypothesis by the other inference (beside the decision)",
                  ["Metric", "Inference", "H0", "HDI", "P(H0 | d)", "Parameter estimation", "log10 B01", "κ",

@@ -116,33 +116,37 @@ def analyse_metric(y: np.ndarray, eps: float, options: AnalysisOptions | None = 
     is then inconclusive); the other steps still run.
     """
     from bayesval.hypothesis import model_comparison
+    from bayesval.hypothesis.quadrature import EvidenceSet
     from bayesval.likelihood.ranking import rank_families
 
     options = options or AnalysisOptions()
     f = options.functional_for(functional)
+    evidences = EvidenceSet(y)      # one quadrature per family, shared by every step below
     steps = Steps()
     out = Analysis(functional=str(f), seconds=steps.seconds, failures=steps.failures)
     seeds = np.random.SeedSequence(rng_seed).generate_state(4) if rng_seed is not None else [None] * 4
     kw = {"families": list(options.families)} if options.families else {}
     ranking = steps.run("likelihood", lambda: rank_families(y, by=options.rank_by, **kw))
     out.decisive = steps.run("functional", lambda: _functional(y, f, eps, options.family, options, ranking,
-                                                               seeds[1]))
+                                                               seeds[1], evidences))
     if options.beside:
         other = "auto" if options.family == "none" else "none"
-        res = steps.run("functional", lambda: _functional(y, f, eps, other, options, ranking, seeds[2]),
-                        failures=(beside_failures := []))
+        res = steps.run("functional", lambda: _functional(y, f, eps, other, options, ranking, seeds[2],
+                                                          evidences), failures=(beside_failures := []))
         out.beside = [res] if res is not None else []
         out.failures.update({f"beside ({other})": t for t in beside_failures})
     if options.eps_scan and out.decisive is not None and options.family == "none":
         out.eps_scan = steps.run("eps_scan", lambda: functional_scan(y, f, eps, options))
     if ranking is None:
         return out
-    sel = select_likelihood(y, eps, ranking, options, rng_seed, steps)
+    sel = select_likelihood(y, eps, ranking, options, rng_seed, steps, evidences)
     family, pe = sel.family, sel.pe
     out.likelihood, out.ppc = sel.choice, sel.ppc
     mc_kw: dict[str, Any] = {"prior_h0": options.prior_h0, "threshold": options.threshold}
     if options.mc_method:
         mc_kw["method"] = options.mc_method
+    if not options.mc_method or options.mc_method == "default":
+        mc_kw["evidence"] = evidences.of(family)
     mc = steps.run("model_comparison", lambda: model_comparison(y, family, eps, **mc_kw))
     deviations = tuple(family.prior_deviations()) if options.priors == "default" else ()
     out.thesis = ThesisTest(family=family.name, priors=options.priors, parameter_estimation=pe,
@@ -160,12 +164,13 @@ def analyse_metric(y: np.ndarray, eps: float, options: AnalysisOptions | None = 
         steps.failures.setdefault("ppc", "ppc failed: no posterior to predict from (parameter estimation "
                                          "failed)")
     if options.eps_scan and mc is not None:
-        out.thesis.eps_scan = steps.run("eps_scan", lambda: eps_scan(y, family, eps, pe.hdi if pe else None,
-                                                                     options, at_eps=mc))
+        out.thesis.eps_scan = steps.run("eps_scan", lambda: eps_scan(y, family, eps, pe, options, at_eps=mc,
+                                                                     evidence=evidences.of(family)))
     return out
 
 
-def _functional(y: np.ndarray, f, eps: float, family: str, options: AnalysisOptions, ranking, seed):
+def _functional(y: np.ndarray, f, eps: float, family: str, options: AnalysisOptions, ranking, seed,
+                evidences=None):
     """The functional ``f`` of d by one inference: ``"none"`` family-free, ``"auto"`` averaged over the
     best-ranked families, ``"selected"`` the best non-degenerate family of the ranking, or a name."""
     from bayesval.hypothesis.functionals import functional_hypothesis
@@ -175,14 +180,15 @@ def _functional(y: np.ndarray, f, eps: float, family: str, options: AnalysisOpti
               "random_seed": None if seed is None else int(seed)}
     if family == "auto":
         return functional_hypothesis(y, f, eps, "auto", k=options.top_families, ranking=ranking,
-                                     priors=options.priors, **common)
+                                     priors=options.priors, evidences=evidences, **common)
     if family == "none":
         return functional_hypothesis(y, f, eps, "none", **common)
     if family == "selected":
         if ranking is None:
             raise ValueError("no likelihood ranking to select a family from")
         family = (ranking.candidates or ranking.ranked)[0].family
-    return functional_hypothesis(y, f, eps, get_family(family, priors=options.priors), **common)
+    return functional_hypothesis(y, f, eps, get_family(family, priors=options.priors), evidences=evidences,
+                                 **common)
 
 
 def functional_scan(y: np.ndarray, f, eps: float, options: AnalysisOptions) -> EpsScan:
@@ -236,30 +242,32 @@ def eps_grid(eps: float) -> list[float]:
     return sorted({round(min(max(f * eps, 1e-4), 0.999), 6) for f in EPS_SCAN_FACTORS})
 
 
-def eps_scan(y: np.ndarray, family, eps: float, hdi: tuple[float, float] | None, options: AnalysisOptions,
-             at_eps=None) -> EpsScan:
-    """log10 B01 and both decisions over :func:`eps_grid`.
+def eps_scan(y: np.ndarray, family, eps: float, pe, options: AnalysisOptions, at_eps=None,
+             evidence=None) -> EpsScan:
+    """The thesis's log10 B01 and both decisions over :func:`eps_grid`.
 
     The parameter-estimation posterior does not depend on ε (prior U(0, 1)), so its decision at
-    each ε follows from the HDI alone. Model comparison with the default method takes every ε from
-    one pass of quadrature (:func:`~bayesval.hypothesis.model_comparison_scan`); other methods are
-    recomputed at each ε. ``at_eps``: the result already computed at the configured ε, reused so that
-    the scan shows the same number as the decision table.
+    each ε follows from the HDI alone (inconclusive where the quadrature failed). Model comparison
+    with the default method takes every ε from the dataset's one evidence object
+    (:func:`~bayesval.hypothesis.model_comparison_scan`); other methods are recomputed at each ε.
+    ``at_eps``: the result already computed at the configured ε, reused so that the scan shows the
+    same number as the decision table.
     """
     from bayesval.hypothesis import model_comparison, model_comparison_scan
 
     grid = eps_grid(eps)
     if options.mc_method in (None, "default"):
         results = model_comparison_scan(y, family, grid, prior_h0=options.prior_h0,
-                                        threshold=options.threshold)
+                                        threshold=options.threshold, evidence=evidence)
     else:
         results = [model_comparison(y, family, e, prior_h0=options.prior_h0, threshold=options.threshold,
                                     method=options.mc_method) for e in grid]
     if at_eps is not None:
         results = [at_eps if e == round(eps, 6) else r for e, r in zip(grid, results, strict=True)]
+    usable = pe is not None and getattr(pe, "numerical", "ok") != "failed"
     return EpsScan(eps=tuple(grid), log10_bf01=tuple(r.log10_bf01 for r in results),
                    mc_decision=tuple(r.decision for r in results),
-                   pe_decision=tuple(rope_decision(hdi, e) if hdi else None for e in grid))
+                   pe_decision=tuple(rope_decision(pe.hdi, e) if usable else "inconclusive" for e in grid))
 
 
 def write_inference(idata, path: Path) -> None:

@@ -53,28 +53,34 @@ def diagnostic_notes(result, step: str, affects: bool) -> list[Note]:
     return list(dict.fromkeys(notes))
 
 
+def _disagreements(decisions: dict[str, str], looks_invalid: bool) -> list[str]:
+    out = []
+    for a, decision in decisions.items():
+        if decision == "valid" and looks_invalid:
+            out.append(f"{a.replace('_', ' ')} says valid")
+        elif decision == "invalid" and not looks_invalid:
+            out.append(f"{a.replace('_', ' ')} says invalid")
+    return out
+
+
 def guard(record: MetricRecord, coverage: float) -> Guard | None:
-    """The samples' own word on the metric's decision (by either approach): the share of usable
-    samples with d ≤ ε and their mean. A "valid" disagrees where the share is below c or the mean above
-    ε; an "invalid" where the share is at least c and the mean within ε."""
+    """The samples' own word on the metric's decisions (by either approach, the deciding ones and the
+    thesis's): the share of usable samples with d ≤ ε and their mean. A "valid" disagrees where the
+    share is below c or the mean above ε; an "invalid" where the share is at least c and the mean
+    within ε."""
     y = record.d
     if y.size == 0:
         return None
     share, mean = float((y <= record.eps).mean()), float(y.mean())
     looks_invalid = share < coverage or mean > record.eps
-    looks_valid = not looks_invalid
-    reasons = []
-    for a in APPROACHES:
-        decision = record.decision(a)
-        if decision == "valid" and looks_invalid:
-            reasons.append(f"{a.replace('_', ' ')} says valid")
-        elif decision == "invalid" and looks_valid:
-            reasons.append(f"{a.replace('_', ' ')} says invalid")
-    reason = None
-    if reasons:
-        reason = (f"{' and '.join(reasons)}, but {100 * share:.1f} % of the samples have d ≤ ε = "
-                  f"{record.eps:g} (c = {100 * coverage:g} %) and their mean is {mean:.4g}")
-    return Guard(share, mean, coverage, not reasons, reason)
+    facts = (f"but {100 * share:.1f} % of the samples have d ≤ ε = {record.eps:g} (c = {100 * coverage:g} %) "
+             f"and their mean is {mean:.4g}")
+    deciding = _disagreements({a: record.decision(a) for a in APPROACHES}, looks_invalid)
+    thesis = _disagreements({a: record.thesis.decision(a) for a in APPROACHES} if record.thesis else {},
+                            looks_invalid)
+    return Guard(share, mean, coverage, agrees=not deciding,
+                 reason=f"{' and '.join(deciding)}, {facts}" if deciding else None, thesis_agrees=not thesis,
+                 thesis_reason=f"thesis (θ_l): {' and '.join(thesis)}, {facts}" if thesis else None)
 
 
 def fill_record(record: MetricRecord, analysis, options: AnalysisOptions) -> None:
@@ -101,6 +107,9 @@ def fill_record(record: MetricRecord, analysis, options: AnalysisOptions) -> Non
     record.guard = guard(record, coverage=_coverage_level(record, options))
     if record.guard is not None and not record.guard.agrees:
         notes.insert(0, Note(f"the guard disagrees: {record.guard.reason}", "guard", True))
+    if record.guard is not None and not record.guard.thesis_agrees:
+        text = f"the guard disagrees with the thesis's test: {record.guard.thesis_reason}"
+        notes.insert(0 if thesis_decides else len(notes), Note(text, "guard", thesis_decides))
     record.notes = list(dict.fromkeys(notes))
 
 

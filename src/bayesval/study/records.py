@@ -206,18 +206,22 @@ class ThesisTest:
 @dataclass(frozen=True)
 class Guard:
     """What the samples themselves say, set beside a decision: the share of usable samples with
-    d ≤ ε and their mean. ``agrees`` is False where a decision says "valid" while the share is below
-    c (or the mean above ε), or "invalid" while the share is at least c and the mean within ε."""
+    d ≤ ε and their mean. ``agrees`` is False where a deciding decision says "valid" while the share is
+    below c (or the mean above ε), or "invalid" while the share is at least c and the mean within ε;
+    ``thesis_agrees`` the same for the thesis's decisions on θ_l."""
 
     share_within_eps: float
     sample_mean: float
     coverage: float                 # the c the share is held against
-    agrees: bool
+    agrees: bool                    # with the deciding decisions
     reason: str | None = None
+    thesis_agrees: bool = True      # with the thesis's decisions on θ_l
+    thesis_reason: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return jsonable({"share_within_eps": self.share_within_eps, "sample_mean": self.sample_mean,
-                         "coverage": self.coverage, "agrees": self.agrees, "reason": self.reason})
+                         "coverage": self.coverage, "agrees": self.agrees, "reason": self.reason,
+                         "thesis_agrees": self.thesis_agrees, "thesis_reason": self.thesis_reason})
 
 
 @dataclass

@@ -143,8 +143,15 @@ def document(result: StudyResult) -> dict[str, Any]:
 def write_results(result: StudyResult, path: str | Path) -> dict[str, Any]:
     """Build, validate against the schema and write ``results.json``; returns the document."""
     doc = document(result)
-    validate_results(doc, source=str(path))
-    Path(path).write_text(json.dumps(doc, indent=2, allow_nan=False))
+    text = json.dumps(doc, indent=2, allow_nan=False)
+    try:
+        validate_results(doc, source=str(path))
+    except ParameterError as exc:  # nothing computed is lost: the document is kept beside, and named
+        kept = Path(path).with_suffix(".invalid.json")
+        kept.write_text(text)
+        exc.add_note(f"the results were written to {kept}")
+        raise
+    Path(path).write_text(text)
     return doc
 
 

@@ -77,9 +77,11 @@ def posterior_ess(pe) -> float:
 
 
 def select_likelihood(y: np.ndarray, eps: float, ranking, options: AnalysisOptions, seed: int | None,
-                      steps: Steps) -> Selection:
+                      steps: Steps, evidences=None) -> Selection:
     """Choose the likelihood family of ``y`` from ``ranking`` and run its parameter estimation and
-    posterior predictive check (their times and, for the chosen family, their failures go to ``steps``)."""
+    posterior predictive check (their times and, for the chosen family, their failures go to ``steps``;
+    the quadrature of each candidate from ``evidences``, the metric's shared
+    :class:`~bayesval.hypothesis.quadrature.EvidenceSet`)."""
     from bayesval.hypothesis import parameter_estimation, posterior_predictive_check
     from bayesval.likelihood.families import get_family
 
@@ -92,8 +94,8 @@ def select_likelihood(y: np.ndarray, eps: float, ranking, options: AnalysisOptio
         # the last candidate's failures are the metric's; earlier ones are reasons to pass it over
         failures: list[str] | None = None if i == len(names) - 1 else []
         pe = steps.run("parameter_estimation", lambda family=family: parameter_estimation(
-            y, family, eps, hdi_prob=options.hdi_prob, random_seed=seed, **options.sampler_kwargs()),
-            failures=failures)
+            y, family, eps, hdi_prob=options.hdi_prob, random_seed=seed, **options.sampler_kwargs(),
+            evidence=None if evidences is None else evidences.of(family)), failures=failures)
         ppc = None
         if pe is not None:
             ppc = steps.run("ppc", lambda family=family, pe=pe: posterior_predictive_check(

@@ -7,11 +7,18 @@
 * :mod:`.posterior` — the tabulated marginal posterior of θ and its HDI;
 * :mod:`.draws` — joint draws (θ, η) by sampling-importance-resampling;
 * :mod:`.evidence` — :class:`DatasetEvidence`, the per-dataset object that parameter estimation,
-  model comparison, the ε scan and family averaging share.
+  model comparison, the ε scan and family averaging share; :class:`EvidenceSet` one dataset's
+  evidence under several families.
 """
 
-from bayesval.hypothesis.quadrature.evidence import MAX_QUADRATURE_NUISANCE, DatasetEvidence, Split
+from bayesval.hypothesis.quadrature.evidence import (
+           MAX_QUADRATURE_NUISANCE,
+           DatasetEvidence,
+           EvidenceSet,
+           Split,
+)
 from bayesval.hypothesis.quadrature.panels import LogIntegral
 from bayesval.hypothesis.quadrature.posterior import TabulatedPosterior
 
-__all__ = ["MAX_QUADRATURE_NUISANCE", "DatasetEvidence", "LogIntegral", "Split", "TabulatedPosterior"]
+__all__ = ["MAX_QUADRATURE_NUISANCE", "DatasetEvidence", "EvidenceSet", "LogIntegral", "Split",
+           "TabulatedPosterior"]

@@ -44,19 +44,10 @@ MAX_HDI_ROUNDS = 6
 
 
 def family_kinks(family: Family, y: np.ndarray, constants: dict, parameterisation: Parameterisation):
-    """θ values where log m(θ) has a kink (``Family.kinks``), or None. Kinks are positions of the
-    location parameter: with ``parameterisation="mean"`` they move with the nuisance and smooth out."""
-    if parameterisation != "location":
-        return None
-    hook = getattr(family, "kinks", None)
-    if hook is not None:
-        return hook(y, constants)
-    # --- local fallback until the likelihood families provide ``kinks`` (drop at merge) -----------
-    # The Laplace families' log-likelihood Σ|y − μ|·(rate) has a kink in μ at every data point.
-    if family.name in ("laplace", "laplace_asymmetric"):
-        return np.unique(y)
-    return None
-    # --- end of local fallback ---------------------------------------------------------------------
+    """θ values where log m(θ) has a kink (:meth:`Family.kinks`, e.g. the data points of the Laplace
+    families), or None where m(θ) is smooth."""
+    kinks = np.asarray(family.kinks(y, constants, parameterisation), dtype=float)
+    return kinks if kinks.size else None
 
 
 @dataclass(frozen=True)
@@ -135,8 +126,10 @@ class DatasetEvidence:
     def describes(self, y, family: Family | str, parameterisation: Parameterisation = "location") -> bool:
         """Whether this object is the evidence of dataset ``y`` under ``family``."""
         name = family.name if isinstance(family, Family) else str(family)
+        priors = getattr(family, "priors", "default") if isinstance(family, Family) else "default"
         y = np.asarray(y, dtype=float)
-        return (name == self.family.name and parameterisation == self.parameterisation
+        return (name == self.family.name and priors == getattr(self.family, "priors", "default")
+                and parameterisation == self.parameterisation
                 and y.shape == self.y.shape and bool(np.array_equal(y, self.y)))
 
     def check(self, y, family: Family | str, parameterisation: Parameterisation, source: str) -> None:
@@ -264,3 +257,26 @@ class DatasetEvidence:
     def n_evaluations(self) -> int:
         """Likelihood evaluations so far (each one a sum over the data)."""
         return self.model.n_evals
+
+
+class EvidenceSet:
+    """The :class:`DatasetEvidence` of one dataset under several families (and prior schemes and
+    parameterisations), each built the first time it is asked for, so that the likelihood selection,
+    the thesis's tests, the ε scan, the functionals and the family average of one metric share them.
+    An explicit object, made by its caller for one dataset and dropped with it."""
+
+    def __init__(self, y, source: str = "argument") -> None:
+        self.y = as_data(y, source)
+        self.source = source
+        self._members: dict[tuple[str, str, str], DatasetEvidence] = {}
+
+    def of(self, family: Family | str, parameterisation: Parameterisation = "location") -> DatasetEvidence:
+        """The evidence of the dataset under ``family`` (built on first use)."""
+        fam = as_family(family)
+        key = (fam.name, getattr(fam, "priors", "default"), parameterisation)
+        if key not in self._members:
+            self._members[key] = DatasetEvidence(self.y, fam, parameterisation, source=self.source)
+        return self._members[key]
+
+    def __len__(self) -> int:
+        return len(self._members)
