@@ -1,8 +1,9 @@
 """The numbers of a study's results.json that a refactoring must not change, as a small JSON file.
 
-Per test case and metric: the chosen family, the HDI, P(θ ≤ ε | y) and the decision of parameter
-estimation, log10 B01 and the decision of model comparison (the thesis's location test), and the
-final decisions. ``tests/data/demo_summary.json`` holds this summary of the default demo.
+Per test case and metric: the deciding functional's HDI, P(H0 | d), log10 B01 and both decisions;
+the thesis's location test (the chosen family, the HDI, P(θ ≤ ε | y) and the decision of parameter
+estimation, log10 B01 and the decision of model comparison); and the final decisions.
+``tests/data/demo_summary.json`` holds this summary of the default demo.
 
     python scripts/demo_summary.py RESULTS.json [OUT.json]
 """
@@ -29,7 +30,11 @@ def summary(doc: dict) -> dict:
                 "log10_bf01": mc["log10_bf01"],
                 "mc_decision": mc["decision"],
             }
-        out[tc] = {"metrics": metrics}
+            if m.get("functionals"):
+                f = m["functionals"][0]
+                metrics[key]["functional"] = {k: f[k] for k in ("name", "family", "hdi", "p_h0", "log10_bf01",
+                                                                "decision_pe", "decision_mc")}
+        out[tc] = {"metrics": metrics, "decision": t["decision"], "thesis_decision": t.get("thesis_decision")}
     return out
 
 

@@ -11,7 +11,7 @@ import pytest
 from scipy import special, stats
 
 from bayesval.errors import ParameterError
-from bayesval.hypothesis.averaging import EVIDENCE_SLACK, averaged_functional, model_weights
+from bayesval.hypothesis.averaging import EVIDENCE_SLACK, WEIGHT_FLOOR, averaged_functional, model_weights
 from bayesval.likelihood.ranking import rank_families
 
 DEMO = np.load(Path(__file__).parent / "data" / "demo_d.npz")
@@ -107,8 +107,14 @@ def test_mixture_invariants_and_record():
     r = averaged_functional(y, "coverage", 0.03, ranking=ranking, k=3, random_seed=2)
     w = np.array([row.weight for row in r.families])
     assert len(r.families) == 3 and w.sum() == pytest.approx(1.0)
-    assert r.p_h0 == pytest.approx(float(np.dot(w, [row.p_h0 for row in r.families])), rel=1e-9, abs=1e-300)
-    assert r.posterior_mean == pytest.approx(float(np.dot(w, [m.posterior_mean for m in r.members])))
+    computed = [row for row in r.families if np.isfinite(row.p_h0)]
+    # a family whose weight cannot matter enters by its prior only; the mixture is over the others
+    assert all(row.weight < WEIGHT_FLOOR for row in r.families if row not in computed)
+    wc = np.array([row.weight for row in computed])
+    assert r.p_h0 == pytest.approx(float(np.dot(wc, [row.p_h0 for row in computed])) / wc.sum(), rel=1e-9,
+                                   abs=1e-300)
+    means = [m.posterior_mean for m in r.members]
+    assert r.posterior_mean == pytest.approx(float(np.dot(wc / wc.sum(), means)))
     lz = np.array([row.log_evidence for row in r.families])
     assert np.allclose(w, np.exp(lz - special.logsumexp(lz)))
     for row in r.families:          # a proper prior cannot give more evidence than the best fit

@@ -19,9 +19,9 @@ from bayesval.hypothesis.functionals import (
     bayes_factor,
     distribution_quantile,
     family_functional,
-    functional_hypothesis,
     parse_functional,
 )
+from bayesval.hypothesis.inference import functional_hypothesis
 from bayesval.likelihood.families import get_family
 
 DEMO = np.load(Path(__file__).parent / "data" / "demo_d.npz")

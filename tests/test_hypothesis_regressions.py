@@ -150,7 +150,7 @@ def test_exponnorm_near_its_normal_limit():
     scale = fam.nuisance_priors(y)["sigma"].scale
     mc = model_comparison(y, fam, 0.031)
     expected = ref.smooth_log10_bf01(lambda mu: ref.emg_log_m(y, mu, scale), 0.031,
-                                     ((0.025, 0.031), (0.031, 0.037)), pieces=8)
+                                     ((0.0, 0.031, "b"), (0.031, 0.037)), pieces=24)
     if mc.numerical == "ok":
         assert _within(mc.log10_bf01, expected, mc.log10_bf01_error), (mc.log10_bf01, expected)
     else:

@@ -358,10 +358,10 @@ def test_fit_with_random_data_and_options_is_clean(tmp_path_factory, values, col
     assert_clean(runner.invoke(app, args))
 
 
-#: relative differences in (0, 1), and values no reader takes (data outside a family's support, e.g.
-#: zeros for the beta family, are left out: the hypothesis tests do not check the support yet)
+#: relative differences in (0, 1), values outside a family's support (0, 1, > 1, < 0) and values no
+#: reader takes
 differences = st.lists(st.one_of(st.floats(min_value=1e-6, max_value=1 - 1e-6), st.sampled_from(
-    [math.nan, math.inf, -math.inf]), words), min_size=0, max_size=40)
+    [0.0, 1.0, 1.5, -0.2, math.nan, math.inf, -math.inf]), words), min_size=0, max_size=40)
 
 
 @examples(10)

@@ -19,7 +19,7 @@ from scipy import stats
 
 from bayesval.errors import ParameterError
 from bayesval.hypothesis.decisions import rope_decision
-from bayesval.hypothesis.functionals import functional_hypothesis
+from bayesval.hypothesis.inference import functional_hypothesis
 from bayesval.hypothesis.results import (
     Diagnostics,
     ModelComparisonResult,

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from bayesval.hypothesis.decisions import final_decision, rope_decision
+from bayesval.hypothesis.decisions import final_decision, interval_decision, rope_decision
 from bayesval.study import load_results
 
 pytestmark = pytest.mark.slow
@@ -100,43 +100,45 @@ def test_every_metric_is_analysed_with_all_sections(doc):
 def test_final_decisions_follow_from_included_metrics(doc):
     for tc in doc["test_cases"].values():
         inc = [m for m in tc["metrics"].values() if m["included_in_decision"]]
-        assert tc["decision"]["parameter_estimation"] == final_decision(
-            m["parameter_estimation"]["decision"] for m in inc
-        )
-        assert tc["decision"]["model_comparison"] == final_decision(
-            m["model_comparison"]["decision"] for m in inc
-        )
+        for approach in ("parameter_estimation", "model_comparison"):
+            assert tc["decision"][approach] == final_decision(m[approach]["decision"] for m in inc)
+            assert all(m["decision"][approach] == m[approach]["decision"] for m in tc["metrics"].values())
+            thesis = [m["thesis"] for m in tc["metrics"].values() if m["thesis"]["included_in_decision"]]
+            assert tc["thesis_decision"][approach] == final_decision(t[approach]["decision"] for t in thesis)
         for key, m in tc["metrics"].items():
-            # exclude_biased by default: the p-value of T = mean outside the PPC band (§5.3.2.2)
+            # the family-free decision rests on no family: every metric counts; the thesis's decision
+            # leaves out a biased statistical model (T = mean outside the PPC band, §5.3.2.2)
+            assert m["included_in_decision"] and key not in tc["excluded_metrics"]
             lo, hi = m["ppc"]["band"]
-            assert m["included_in_decision"] == (lo <= m["ppc"]["p_values"]["mean"] <= hi)
-            assert (key in tc["excluded_metrics"]) == (not m["included_in_decision"])
+            assert m["thesis"]["included_in_decision"] == (lo <= m["ppc"]["p_values"]["mean"] <= hi)
 
 
 def test_pe_decision_is_hdi_against_rope(doc):
     for tc in doc["test_cases"].values():
         for m in tc["metrics"].values():
-            pe = m["parameter_estimation"]
+            thesis = m["thesis"]["parameter_estimation"]
             # a result whose numbers cannot carry a decision is inconclusive, whatever its HDI says
-            failed = pe.get("numerical") == "failed"
-            expected = "inconclusive" if failed else rope_decision(pe["hdi"], m["eps"])
-            assert pe["decision"] == expected
+            failed = thesis.get("numerical") == "failed"
+            expected = "inconclusive" if failed else rope_decision(thesis["hdi"], m["eps"])
+            assert thesis["decision"] == expected
+            pe = m["parameter_estimation"]                 # coverage: the HDI of P(d ≤ ε) against [c, 1]
+            assert pe["functional"] == "coverage" and pe["family"] == "none"
+            assert pe["decision"] == interval_decision(pe["hdi"], (0.95, 1.0))
 
 
 def test_eps_scan_contains_the_configured_eps(doc):
     for tc in doc["test_cases"].values():
         for m in tc["metrics"].values():
-            scan = m["eps_scan"]
-            i = min(range(len(scan["eps"])), key=lambda k: abs(scan["eps"][k] - m["eps"]))
-            assert scan["eps"][i] == pytest.approx(m["eps"])
-            # the scan derives PE decisions from the HDI alone: a numerical failure (decision
-            # inconclusive) is not carried into it yet
-            if m["parameter_estimation"].get("numerical") != "failed":
-                assert scan["pe_decision"][i] == m["parameter_estimation"]["decision"]
-            assert scan["mc_decision"][i] == m["model_comparison"]["decision"]
-            lb, lb0 = scan["log10_bf01"][i], m["model_comparison"]["log10_bf01"]
-            err = m["model_comparison"].get("log10_bf01_error") or 0.0
-            assert lb == pytest.approx(lb0, abs=max(0.05, 4 * err))
+            for scan, pe, mc in ((m["eps_scan"], m["parameter_estimation"], m["model_comparison"]),
+                                 (m["thesis"]["eps_scan"], m["thesis"]["parameter_estimation"],
+                                  m["thesis"]["model_comparison"])):
+                i = min(range(len(scan["eps"])), key=lambda k: abs(scan["eps"][k] - m["eps"]))
+                assert scan["eps"][i] == pytest.approx(m["eps"])
+                assert scan["pe_decision"][i] == pe["decision"]
+                assert scan["mc_decision"][i] == mc["decision"]
+                lb, lb0 = scan["log10_bf01"][i], mc["log10_bf01"]
+                err = mc.get("log10_bf01_error") or 0.0
+                assert lb == pytest.approx(lb0, abs=max(0.05, 4 * err))
 
 
 def test_inference_data_files_open(run_dir, doc):
@@ -149,22 +151,14 @@ def test_inference_data_files_open(run_dir, doc):
 
 
 def test_wrong_front_axle_cornering_is_rejected(doc):
-    """TC2 (double Ccy11) and TC3 (half Ccy11) are rejected by both approaches, as in the thesis.
-
-    A test case whose metrics include a numerical failure (at 60 samples TC3's peak yaw rate
-    selects exponnorm, whose log-density still cancels as ν/σ → 0) cannot be rejected on it: it is
-    then inconclusive, never accepted."""
+    """TC2 (double Ccy11) and TC3 (half Ccy11) are rejected by both approaches, as in the thesis: the
+    family-free coverage test rests on no quadrature, so nothing can leave it undecided. The thesis's
+    test beside it is never "accepted" (a numerical failure leaves it inconclusive, never valid)."""
     for name in ("TC2", "TC3"):
         tc = doc["test_cases"][name]
-        failed = any(m[k].get("numerical") == "failed" for m in tc["metrics"].values()
-                     for k in ("parameter_estimation", "model_comparison"))
-        if failed:
-            assert "accepted" not in tc["decision"].values()
-            continue
-        assert tc["decision"] == {
-            "parameter_estimation": "rejected",
-            "model_comparison": "rejected",
-        }
+        assert tc["decision"] == {"parameter_estimation": "rejected", "model_comparison": "rejected"}
+        assert "accepted" not in tc["thesis_decision"].values()
+        assert tc["verdict"].startswith(f"{name} rejected by")
 
 
 @pytest.mark.skipif(

@@ -1,5 +1,6 @@
 """The statistics of the default study, pinned: the analysis of the default demo's 24 datasets of d
-(``tests/data/demo_d.npz``) gives the families, HDIs, P(θ ≤ ε | d), log10 B01 and decisions stored in
+(``tests/data/demo_d.npz``) gives the deciding functional's HDIs, P(H0 | d), log10 B01 and decisions, the
+thesis's families, HDIs, P(θ ≤ ε | d), log10 B01 and decisions, and the final decisions stored in
 ``tests/data/demo_summary.json`` (written from a demo run by ``scripts/demo_summary.py``).
 
 A change to the statistics that moves these numbers must say why, and regenerate the summary.
@@ -52,3 +53,11 @@ def test_the_default_demo_keeps_its_numbers(analysed):
             assert np.allclose(pe.hdi, want["hdi"], rtol=1e-9, atol=1e-12), where
             assert pe.p_h0 == pytest.approx(want["p_h0"], rel=1e-9, abs=1e-12), where
             assert mc.log10_bf01 == pytest.approx(want["log10_bf01"], rel=1e-9), where
+            f, fw = m.decisive, want["functional"]
+            got = (f.name, f.family, f.decision_pe, f.decision_mc)
+            assert got == (fw["name"], fw["family"], fw["decision_pe"], fw["decision_mc"]), where
+            assert np.allclose(f.hdi, fw["hdi"], rtol=1e-9, atol=1e-12), where
+            assert f.p_h0 == pytest.approx(fw["p_h0"], rel=1e-9, abs=1e-12), where
+            assert f.log10_bf01 == pytest.approx(fw["log10_bf01"], rel=1e-9), where
+        assert analysed[tc].decision == case["decision"], tc
+        assert analysed[tc].thesis_decision == case["thesis_decision"], tc

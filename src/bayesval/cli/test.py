@@ -34,12 +34,8 @@ def run_tests(y, family: str, eps: float, method: str = "default", prior_h0: flo
     ``parameter_estimation``, ``model_comparison`` and ``ppc`` on θ_l of ``family`` (null with a
     ``thesis_reason`` where no family can carry them, e.g. constant data), and ``functional``."""
     from bayesval.hypothesis import model_comparison, parameter_estimation, posterior_predictive_check
-    from bayesval.hypothesis.functionals import (
-        checked_data,
-        functional_hypothesis,
-        is_point_mass,
-        parse_functional,
-    )
+    from bayesval.hypothesis.functionals import checked_data, is_point_mass, parse_functional
+    from bayesval.hypothesis.inference import functional_hypothesis
     from bayesval.likelihood.families import FAMILIES, get_family
 
     y = checked_data(y, source)

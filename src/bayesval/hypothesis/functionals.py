@@ -21,7 +21,8 @@ Every result carries both approaches of the thesis:
   κ = p(H0 | y) at the prior probability ``prior_h0`` (Eq. 2.9) where B01 is defined, else the
   posterior probability itself; the decision κ ≥ threshold (:func:`~bayesval.hypothesis.decisions.decide`).
 
-Three ways to the posterior (:func:`functional_hypothesis` dispatches on ``family``):
+Three ways to the posterior (:func:`bayesval.hypothesis.inference.functional_hypothesis` dispatches on
+``family``):
 
 * a named family (:func:`family_functional`, here): exact quadrature where the functional is the
   model's parameter θ (θ_l; E[d] where θ_l is the mean, or in the ``"mean"`` parameterisation
@@ -57,7 +58,7 @@ from bayesval.serialize import jsonable
 
 __all__ = ["DEFAULT_COVERAGE", "DEFAULT_PRIOR_DRAWS", "MIN_SAMPLES", "FamilyWeight", "Functional",
            "FunctionalResult", "H0Probability", "checked_data", "distribution_quantile",
-           "family_functional", "family_h0", "functional_hypothesis", "functional_values",
+           "family_functional", "family_h0", "functional_values",
            "parse_functional",
            "point_mass"]
 
@@ -665,21 +666,3 @@ def prior_h0_probability(f: Functional, fam: Family, y: np.ndarray, eps: float,
         notes.append(f"{100 * (1 - valid.mean()):.2g} % of the prior draws define no distribution "
                      "(zero likelihood); P(H0) is taken over the rest, as the posterior is")
     return H0Probability.from_draws(prior_in_h0[valid].astype(bool)), None, notes
-
-
-def functional_hypothesis(y, functional: str | Functional, eps: float, family: Family | str = "auto",
-                          **options) -> FunctionalResult:
-    """PE and MC on ``functional``: family ``"none"`` → the family-free Bayesian bootstrap
-    (:func:`~bayesval.hypothesis.bootstrap.bootstrap_functional`), ``"auto"`` → averaged over the
-    top-K families (:func:`~bayesval.hypothesis.averaging.averaged_functional`), a family name or
-    :class:`Family` → :func:`family_functional`. ``options`` go to the chosen function."""
-    if isinstance(family, str) and family.strip().lower() == "none":
-        from bayesval.hypothesis.bootstrap import bootstrap_functional
-
-        return bootstrap_functional(y, functional, eps, **options)
-    if isinstance(family, str) and family.strip().lower() == "auto":
-        from bayesval.hypothesis.averaging import averaged_functional
-
-        return averaged_functional(y, functional, eps, **options)
-    return family_functional(y, family, functional, eps, **options)
-

@@ -108,7 +108,7 @@ class _PyTensorNamespace(Namespace):
 def _bisection_op(fun: Increasing, lo: Increasing, hi: Increasing):
     from bayesval.likelihood.pytensor_ops import Bisection
 
-    return Bisection(fun, lo, hi)
+    return Bisection(fun, lo, hi, bisect_increasing)
 
 
 NUMPY = Namespace()

@@ -7,23 +7,22 @@ import pytensor.tensor as pt
 from pytensor.graph.basic import Apply
 from pytensor.graph.op import Op
 
-from bayesval.likelihood.namespace import bisect_increasing
-
 __all__ = ["Bisection"]
 
 
 class Bisection(Op):
-    """x with fun(NUMPY, x, *args) = target by :func:`~bayesval.likelihood.namespace.bisect_increasing`,
-    computed in NumPy, without gradient (the caller adds a Newton step that carries it).
+    """x with fun(NUMPY, x, *args) = target by ``solve(fun, target, args, lo, hi)`` (the NumPy
+    bisection :func:`~bayesval.likelihood.namespace.bisect_increasing`, passed in by its caller),
+    without gradient (the caller adds a Newton step that carries it).
 
-    Ops with equal ``(fun, lo, hi)`` — module-level functions — are equal (``__props__``), so
+    Ops with equal ``(fun, lo, hi, solve)`` — module-level functions — are equal (``__props__``), so
     PyTensor merges them and pickles them by reference; nothing is cached.
     """
 
-    __props__ = ("fun", "lo", "hi")
+    __props__ = ("fun", "lo", "hi", "solve")
 
-    def __init__(self, fun, lo, hi):
-        self.fun, self.lo, self.hi = fun, lo, hi
+    def __init__(self, fun, lo, hi, solve):
+        self.fun, self.lo, self.hi, self.solve = fun, lo, hi, solve
 
     def make_node(self, target, *args):
         inputs = [pt.as_tensor_variable(v) for v in (target, *args)]
@@ -31,7 +30,7 @@ class Bisection(Op):
         return Apply(self, inputs, [out])
 
     def perform(self, node, inputs, outputs):
-        outputs[0][0] = np.asarray(bisect_increasing(self.fun, inputs[0], inputs[1:], self.lo, self.hi),
+        outputs[0][0] = np.asarray(self.solve(self.fun, inputs[0], inputs[1:], self.lo, self.hi),
                                    dtype="float64")
 
     def grad(self, inputs, output_grads):

@@ -173,7 +173,7 @@ def _functional(y: np.ndarray, f, eps: float, family: str, options: AnalysisOpti
                 evidences=None):
     """The functional ``f`` of d by one inference: ``"none"`` family-free, ``"auto"`` averaged over the
     best-ranked families, ``"selected"`` the best non-degenerate family of the ranking, or a name."""
-    from bayesval.hypothesis.functionals import functional_hypothesis
+    from bayesval.hypothesis.inference import functional_hypothesis
     from bayesval.likelihood.families import get_family
 
     common = {"hdi_prob": options.hdi_prob, "prior_h0": options.prior_h0, "threshold": options.threshold,
@@ -194,7 +194,7 @@ def _functional(y: np.ndarray, f, eps: float, family: str, options: AnalysisOpti
 def functional_scan(y: np.ndarray, f, eps: float, options: AnalysisOptions) -> EpsScan:
     """The family-free test of the functional at every ε of :func:`eps_grid` (cheap: the binomial
     test and the Bayesian bootstrap need no quadrature)."""
-    from bayesval.hypothesis.functionals import functional_hypothesis
+    from bayesval.hypothesis.inference import functional_hypothesis
 
     grid = eps_grid(eps)
     res = [functional_hypothesis(y, f, e, "none", hdi_prob=options.hdi_prob, prior_h0=options.prior_h0,
