@@ -144,3 +144,25 @@ def test_location_cannot_be_averaged():
     with pytest.raises(ParameterError) as info:
         averaged_functional(DEMO["TC1/peak_yaw_rate_tractor"], "location", 0.06)
     assert "cannot be averaged" in info.value.reason
+
+
+def test_a_family_bounded_far_below_is_not_integrated_and_changes_nothing(monkeypatch):
+    """p(y | M) ≤ max L for a proper prior: a family whose best fit lies 30 nats under the best evidence
+    has weight < 1e-13; skipping its quadrature must leave P(H0 | y) as the full computation gives it."""
+    import bayesval.hypothesis.averaging as averaging
+
+    y = DEMO["TC1/peak_yaw_rate_tractor"]
+    ranking = rank_families(y)
+    fast = averaged_functional(y, "mean", 0.06, ranking=ranking, random_seed=3)
+    bounded = [row for row in fast.families if row.weight == 0.0 and math.isnan(row.log_evidence)]
+    assert bounded, "the demo's yaw rate has families far below the best (the normal, 45 nats)"
+    assert any(n.startswith("evidence not computed") for n in fast.notes)
+    monkeypatch.setattr(averaging, "NEGLIGIBLE_NATS", math.inf)
+    full = averaged_functional(y, "mean", 0.06, ranking=ranking, random_seed=3)
+    assert [row.family for row in full.families] == [row.family for row in fast.families]
+    by_name = {row.family: row for row in full.families}
+    for row in bounded:             # the bound held: the computed weight is negligible indeed
+        assert by_name[row.family].weight < 1e-13
+        assert by_name[row.family].log_evidence <= ranking.fits[row.family].loglik + EVIDENCE_SLACK
+    assert fast.p_h0 == pytest.approx(full.p_h0, rel=1e-9, abs=1e-300)
+    assert fast.posterior_mean == pytest.approx(full.posterior_mean, rel=1e-9)

@@ -55,6 +55,9 @@ DEFAULT_TOP_K = 5
 EVIDENCE_SLACK = 2.0
 #: error estimate (nats) of a log evidence above which the family is dropped (weights ∝ e^(log Z))
 MAX_EVIDENCE_ERROR = 0.5
+#: a family whose log evidence is bounded (by its best fit) this many nats below the best computed one
+#: is not integrated: its weight is below e^−30 ≈ 1e-13, far under WEIGHT_FLOOR
+NEGLIGIBLE_NATS = 30.0
 #: a family whose weight is below this enters the average by its prior only (its posterior could move
 #: P(H0 | y) by less than its weight); the weights at n = 1000 usually put all but 1e-10 on one family
 WEIGHT_FLOOR = 1e-9
@@ -102,6 +105,11 @@ def _mixture_draws(members: list[FunctionalResult], weights: np.ndarray, n: int,
     return out
 
 
+def _loglik(ranking, family: str) -> float:
+    fit = ranking.fits.get(family)
+    return fit.loglik if fit is not None else -math.inf
+
+
 def averaged_functional(y, functional: str | Functional, eps: float, *, k: int = DEFAULT_TOP_K,
                         ranking=None, families=None, priors: str = "default",
                         parameterisation: str = "location",
@@ -141,32 +149,42 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
 
     evidences = EvidenceSet(y, source) if evidences is None else evidences
     seeds = np.random.SeedSequence(random_seed).generate_state(len(ranking.ranked) + 1)
+    rank = {row.family: i for i, row in enumerate(ranking.ranked)}
     kept: list[tuple[int, object, float]] = []          # (rank, family, log evidence)
+    bounded: list[tuple[int, object, float]] = []       # (rank, family, upper bound of its log evidence)
     skipped: list[str] = []
-    for i, row in enumerate(ranking.ranked):
-        if len(kept) == k:
-            break
-        fam = get_family(row.family, priors=priors)
-        try:
-            ev = evidences.of(fam, parameterisation)
-            failure = ev.likelihood_failure()
-            lz, err = ev.log_evidence, ev.log_evidence_error
+    queue = list(ranking.ranked)
+    while queue and len(kept) + len(bounded) < k:
+        # the next k − (done) candidates in rank order, the best fit first: its evidence bounds the others'
+        batch = sorted(queue[: k - len(kept) - len(bounded)], key=lambda r: -_loglik(ranking, r.family))
+        queue = queue[len(batch):]
+        for row in batch:
+            fam = get_family(row.family, priors=priors)
             fit = ranking.fits.get(row.family)
-            if failure:
-                raise FloatingPointError(failure)
-            if not math.isfinite(lz):
-                raise FloatingPointError(f"log evidence {lz}")
-            if err > MAX_EVIDENCE_ERROR:
-                raise FloatingPointError(f"the quadrature's error estimate of the log evidence is "
-                                         f"{err:.3g} nats (> {MAX_EVIDENCE_ERROR})")
-            if fit is not None and lz > fit.loglik + EVIDENCE_SLACK:
-                raise FloatingPointError(f"log evidence {lz:.6g} exceeds the maximised log-likelihood "
-                                         f"{fit.loglik:.6g}: the quadrature failed")
-        except (BayesvalError, ArithmeticError, ValueError, IndexError) as exc:
-            reason = exc.reason if isinstance(exc, ParameterError) else str(exc)
-            skipped.append(f"{row.family}: {type(exc).__name__}: {reason}")
-            continue
-        kept.append((i, fam, lz))
+            best = max((lz for _, _, lz in kept), default=-math.inf)
+            if fit is not None and fit.loglik + EVIDENCE_SLACK < best - NEGLIGIBLE_NATS:
+                # p(y | M) = ∫ L p ≤ max L for a proper prior: its weight is below e^(−NEGLIGIBLE_NATS)
+                bounded.append((rank[row.family], fam, fit.loglik + EVIDENCE_SLACK))
+                continue
+            try:
+                ev = evidences.of(fam, parameterisation)
+                failure = ev.likelihood_failure()
+                lz, err = ev.log_evidence, ev.log_evidence_error
+                if failure:
+                    raise FloatingPointError(failure)
+                if not math.isfinite(lz):
+                    raise FloatingPointError(f"log evidence {lz}")
+                if err > MAX_EVIDENCE_ERROR:
+                    raise FloatingPointError(f"the quadrature's error estimate of the log evidence is "
+                                             f"{err:.3g} nats (> {MAX_EVIDENCE_ERROR})")
+                if fit is not None and lz > fit.loglik + EVIDENCE_SLACK:
+                    raise FloatingPointError(f"log evidence {lz:.6g} exceeds the maximised log-likelihood "
+                                             f"{fit.loglik:.6g}: the quadrature failed")
+            except (BayesvalError, ArithmeticError, ValueError, IndexError) as exc:
+                reason = exc.reason if isinstance(exc, ParameterError) else str(exc)
+                skipped.append(f"{row.family}: {type(exc).__name__}: {reason}")
+                continue
+            kept.append((rank[row.family], fam, lz))
     if not kept:
         raise ParameterError("family", "auto", "no family of the ranking gives its evidence: "
                              + "; ".join(skipped), source)
@@ -177,6 +195,7 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
     priors_h0: list[H0Probability | None] = []
     rows: list[FamilyWeight] = []
     negligible = 0.0
+    negligible_bounds: list[str] = []
     for j in np.argsort(-w_all, kind="stable"):         # the heaviest first; the table in rank order
         (i, fam, lz), wk = kept[j], w_all[j]
         if wk < WEIGHT_FLOOR and members:
@@ -202,8 +221,14 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
     if not members:
         raise ParameterError("family", "auto", "no family of the ranking gives the functional: "
                              + "; ".join(skipped), source)
-    order = [r.family for r in ranking.ranked]
-    rows.sort(key=lambda r: order.index(r.family))
+    log_total = float(special.logsumexp([lz for _, _, lz in kept]))
+    for i, fam, bound in bounded:
+        prior, _, _ = prior_h0_probability(f, fam, y, eps, parameterisation, prior_draws, int(seeds[i]))
+        priors_h0.append(prior)
+        rows.append(FamilyWeight(fam.name, math.nan, 0.0, math.nan))
+        weight_bound = math.exp(bound - log_total)
+        negligible_bounds.append(f"{fam.name} (log evidence ≤ {bound:.6g}: weight < {weight_bound:.1g})")
+    rows.sort(key=lambda r: rank[r.family])
 
     w = model_weights(np.array(log_z))                  # renormalised over the members computed
     posterior = mixture_probability([m.posterior for m in members], w)
@@ -219,6 +244,9 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
     if negligible:
         notes.append(f"families of weight < {WEIGHT_FLOOR:g} (together {negligible:.2g}) enter by their "
                      "prior only: their posteriors could move P(H0 | y) by less than that")
+    if negligible_bounds:
+        notes.append("evidence not computed where the best fit bounds it far below the others' (weight 0 in "
+                     "the table; prior only): " + "; ".join(negligible_bounds))
     notes += [f"skipped {s}" for s in skipped]
     notes += [f"{m.family}: {n}" for m in members for n in m.notes
               if not n.startswith(("exact quadrature", "P(H0 | y) from"))]
