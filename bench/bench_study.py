@@ -1,27 +1,76 @@
-"""`bayesval demo` in a fresh process: wall time with its stage breakdown (target ≤ 60 s, 2 cores).
+"""`bayesval demo` in a fresh process: wall time with its stage breakdown (target ≤ 20 s, 2 cores).
 
-Baselines measured in the same run: the fresh-process start-up (``bayesval --help``), and the same
-demo with the analyses and figures in the calling process (``-j 0``) — the ratio is what the worker
-pool buys. ``BENCH_STUDY_SAMPLES`` overrides the sample count (default: the study's 1000).
+Baselines measured in the same run, each in a fresh process:
+
+* the fresh-process start-up (``bayesval --help``);
+* the same demo with the analyses and figures in the calling process (``-j 0``): what the worker pool
+  buys;
+* the demo of a baseline revision (default: the last one with the former single-module ``study.py``),
+  exported with ``git archive`` and run from its own source tree with this environment's packages.
+
+``BENCH_STUDY_SAMPLES`` overrides the sample count (default: the study's 1000);
+``BENCH_STUDY_BASELINE`` the baseline revision (``none``: no baseline). Peak memory is the largest
+resident set of one process (``ru_maxrss`` of the children, the forked workers included).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 from pathlib import Path
 
-TARGET_SECONDS = 60.0
+TARGET_SECONDS = 20.0
+MEMORY_LIMIT_MB = 1536.0
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bayesval() -> list[str]:
     exe = Path(sys.executable).with_name("bayesval")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "bayesval.cli"]
+
+
+def baseline_revision() -> str | None:
+    """The parent of the commit that removed ``src/bayesval/study.py`` (None outside a git checkout)."""
+    try:
+        removed = subprocess.run(["git", "-C", str(ROOT), "log", "-1", "--format=%H", "--diff-filter=D", "--",
+                                  "src/bayesval/study.py"], check=True, capture_output=True, text=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return f"{removed.strip()}^" if removed.strip() else None
+
+
+def export(rev: str, where: Path) -> Path:
+    """The source tree of ``rev`` under ``where`` (``git archive``); returns its ``src`` folder."""
+    archive = where / "baseline.tar"
+    subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(archive), rev, "src"],
+                   check=True, capture_output=True)
+    with tarfile.open(archive) as tar:
+        tar.extractall(where / "baseline", filter="data")
+    return where / "baseline" / "src"
+
+
+def run_demo(cmd: list[str], out: Path, extra: tuple[str, ...] = (), env: dict | None = None
+             ) -> tuple[float, dict, float]:
+    """Wall time [s], results.json and peak resident memory [MB] of one demo in a fresh process."""
+    cmd = [*cmd, "demo", "--out", str(out), *extra]
+    if os.environ.get("BENCH_STUDY_SAMPLES"):
+        cmd += ["--samples", os.environ["BENCH_STUDY_SAMPLES"]]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t
+    peak = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {proc.stdout[-2000:]}"
+                           f"{proc.stderr[-2000:]}")
+    return wall, json.loads((out / "results.json").read_text()), peak
 
 
 def main() -> dict:
@@ -30,44 +79,43 @@ def main() -> dict:
         t = time.perf_counter()
         subprocess.run([*_bayesval(), "--help"], check=True, capture_output=True)
         startup = time.perf_counter() - t
-
-        runs = {}
-        for label, extra in (("pool", []), ("in_process", ["-j", "0"])):
-            cmd = [*_bayesval(), "demo", "--out", str(out / label), *extra]
-            if os.environ.get("BENCH_STUDY_SAMPLES"):
-                cmd += ["--samples", os.environ["BENCH_STUDY_SAMPLES"]]
-            t = time.perf_counter()
-            proc = subprocess.run(cmd, capture_output=True, text=True)
-            wall = time.perf_counter() - t
-            if proc.returncode != 0:
-                raise RuntimeError(
-                    f"bayesval demo failed ({proc.returncode}): {proc.stdout[-2000:]}{proc.stderr[-2000:]}"
-                )
-            doc = json.loads((out / label / "results.json").read_text())
-            runs[label] = (wall, doc)
-        wall, doc = runs["pool"]
-        wall_serial, doc_serial = runs["in_process"]
+        wall, doc, peak = run_demo(_bayesval(), out / "pool")
+        wall_serial, doc_serial, _ = run_demo(_bayesval(), out / "in_process", ("-j", "0"))
         stages = doc["run"]["wall_seconds"]
-        return {
+        result = {
             "samples": doc["study"]["samples"],
             "wall_seconds": wall,
             "analysis_workers": doc["run"].get("analysis_workers"),
+            "peak_memory_mb": peak,
+            "within_memory_limit": peak <= MEMORY_LIMIT_MB,
             "startup_seconds_baseline": startup,
-            "wall_over_startup": wall / startup,
             "in_process_wall_seconds_baseline": wall_serial,
             "speedup_over_in_process": wall_serial / wall,
             "stages_seconds": {k: stages[k] for k in sorted(stages)},
-            "in_process_stages_seconds": {
-                k: v for k, v in sorted(doc_serial["run"]["wall_seconds"].items()) if "." not in k
-            },
             "target_seconds": TARGET_SECONDS,
             "within_target": wall <= TARGET_SECONDS,
             "decisions": {tc: v["decision"] for tc, v in doc["test_cases"].items()},
-            "same_decisions_in_process": all(
-                doc_serial["test_cases"][tc]["decision"] == v["decision"]
-                for tc, v in doc["test_cases"].items()
-            ),
+            "same_decisions_in_process": all(doc_serial["test_cases"][tc]["decision"] == v["decision"]
+                                             for tc, v in doc["test_cases"].items()),
         }
+        rev = os.environ.get("BENCH_STUDY_BASELINE") or baseline_revision()
+        if rev and rev != "none":
+            src = export(rev, out)
+            env = {**os.environ, "PYTHONPATH": str(src)}
+            baseline_cmd = [sys.executable, "-c", "from bayesval.cli import app; app()"]
+            # a first short run compiles the baseline's numba kernels into its tree (this tree's are cached)
+            subprocess.run([*baseline_cmd, "demo", "--out", str(out / "warm"), "--samples", "20"], env=env,
+                           check=True, capture_output=True)
+            base_wall, base_doc, base_peak = run_demo(baseline_cmd, out / "baseline", env=env)
+            result.update({
+                "baseline_revision": rev,
+                "baseline_wall_seconds": base_wall,
+                "wall_over_baseline": wall / base_wall,
+                "baseline_stages_seconds": {k: v for k, v in sorted(base_doc["run"]["wall_seconds"].items())
+                                            if "." not in k},
+                "baseline_peak_memory_mb": base_peak,
+            })
+        return result
     finally:
         shutil.rmtree(out, ignore_errors=True)
 
