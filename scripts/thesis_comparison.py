@@ -1,7 +1,9 @@
 # ruff: noqa: E501  (transcribed tables and Markdown rows)
 """Write the generated part of ``docs/thesis-comparison.md`` from a ``results.json`` of the default study.
 
-Usage: ``python scripts/thesis_comparison.py bayesval-demo/results.json [docs/thesis-comparison.md]``.
+Usage: ``bayesval demo --thesis --out runs/thesis`` (the thesis's rule: its priors, the best
+non-degenerate family by SSE, the test on θ_l), then
+``python scripts/thesis_comparison.py runs/thesis/results.json [docs/thesis-comparison.md]``.
 Everything from the heading ``## Reading the differences`` on is hand-written and kept as it is.
 The thesis's numbers below are transcribed from its Tables 5.3-5.15.
 """
@@ -9,6 +11,8 @@ The thesis's numbers below are transcribed from its Tables 5.3-5.15.
 import json
 import sys
 from pathlib import Path
+
+from bayesval.hypothesis.decisions import final_decision
 
 READING = "## Reading the differences"
 doc = json.loads(Path(sys.argv[1]).read_text())
@@ -71,25 +75,29 @@ w(
     f"report {run['wall_seconds'].get('report', 0):.0f} s, total {run['wall_seconds'].get('total', 0):.0f} s.\n"
 )
 w(
-    "The thesis's numbers are from its Tables 5.3–5.15; ours from `results.json` of that run. The reference model here "
-    "is the open implementation model of this project, not the thesis's proprietary one, so the relative differences — "
-    "and with them the likelihood families, p-values and per-metric decisions — follow from our physics; where they differ "
-    "from the thesis we keep the physics and report the difference. Decisions: PE = parameter estimation (95 % HDI vs "
-    "ROPE [0, ε]), MC = model comparison (κ ≥ 90 %). Likelihood: the best-ranked family by SSE whose posterior "
-    "predictive check of the mean passes (`select = ppc`, column 'ours'; the thesis took the best by SSE). Metrics "
-    "whose PPC still flags a biased statistical model are excluded from our final decision (§5.3.2.2); the thesis "
-    "kept them in its final tables.\n"
+    "The thesis's numbers are from its Tables 5.3–5.15; ours from `results.json` of that run, made with "
+    "`bayesval demo --thesis`: the thesis's rule — the best-ranked family by SSE whose fit is not degenerate, the "
+    "thesis's priors (Eq. 5.2, 5.3), the test on the location parameter θ_l — with a finite log10 B01 where the "
+    "thesis reported ∞ or 0. The reference model here is the open implementation model of this project, not the "
+    "thesis's proprietary one, so the relative differences — and with them the likelihood families, p-values and "
+    "per-metric decisions — follow from our physics; where they differ from the thesis we keep the physics and "
+    "report the difference. Decisions: PE = parameter estimation (95 % HDI vs ROPE [0, ε]), MC = model comparison "
+    "(κ ≥ 90 %). Metrics whose PPC flags a biased statistical model are excluded from our final decision (§5.3.2.2); "
+    "the thesis kept them in its final tables. The last columns give the default decision of bayesval beside it: "
+    "H0: P(d ≤ ε) ≥ 0.95, family-free (docs/hypotheses.md).\n"
 )
 w("## Final decisions\n")
-w("| test case | thesis PE | ours PE | thesis MC | ours MC | metrics excluded (ours) |")
-w("| --- | --- | --- | --- | --- | --- |")
+w("| test case | thesis PE | ours PE | thesis MC | ours MC | metrics excluded (ours) | coverage PE / MC (default) |")
+w("| --- | --- | --- | --- | --- | --- | --- |")
 for tc, th in TH.items():
     t = doc["test_cases"].get(tc)
     if not t:
         continue
+    cov = [m["functionals"][0] for m in t["metrics"].values() if m.get("functionals")]
     w(
-        f"| {tc} | {th['final'][0]} | **{t['decision']['parameter_estimation']}** | {th['final'][1]} | "
-        f"**{t['decision']['model_comparison']}** | {', '.join(t['excluded_metrics']) or 'none'} |"
+        f"| {tc} | {th['final'][0]} | **{t['thesis_decision']['parameter_estimation']}** | {th['final'][1]} | "
+        f"**{t['thesis_decision']['model_comparison']}** | {', '.join(t['excluded_metrics']) or 'none'} | "
+        f"{final_decision(f['decision_pe'] for f in cov)} / {final_decision(f['decision_mc'] for f in cov)} |"
     )
 w("")
 for tc, th in TH.items():
@@ -98,28 +106,32 @@ for tc, th in TH.items():
         continue
     w(f"## {tc} ({t.get('description', '')}; thesis Tables {th['tables']})\n")
     w(
-        "| metric | ε | mean d (ours) | likelihood thesis | ours | p-value (mean) thesis | ours | PE thesis | PE ours (HDI) | MC thesis B01 | ours log10 B01 | MC thesis | MC ours | in decision |"
+        "| metric | ε | mean d (ours) | d ≤ ε (ours) | likelihood thesis | ours | p-value (mean) thesis | ours | PE thesis | PE ours (HDI) | MC thesis B01 | ours log10 B01 | MC thesis | MC ours | in decision | coverage PE / MC |"
     )
-    w("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    w("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for i, k in enumerate(KEYS):
         m = t["metrics"].get(k)
         if m is None:
             continue
-        pe, mc, ppc = m["parameter_estimation"], m["model_comparison"], m["ppc"]
+        pe, mc, ppc = m["thesis"]["parameter_estimation"], m["thesis"]["model_comparison"], m["ppc"]
         hdi = pe.get("hdi") or [None, None]
         pm = (ppc.get("p_values") or {}).get("mean")
+        cov = (m.get("functionals") or [{}])[0]
+        share = m["guard"]["share_within_eps"] if m.get("guard") else None
         w(
-            f"| {SYM[i]} | {100 * m['eps']:g} % | {f(m['data']['mean'])} | {th['fam'][i]} | {m['likelihood'].get('family', '–')} | "
+            f"| {SYM[i]} | {100 * m['eps']:g} % | {f(m['data']['mean'])} | {'–' if share is None else f'{100 * share:.1f} %'} | "
+            f"{th['fam'][i]} | {m['likelihood'].get('family', '–')} | "
             f"{th['p'][i]:.2f} | {f(pm, 2)} | {th['pe'][i]} | {pe.get('decision', '–')} [{f(hdi[0])}, {f(hdi[1])}] | {th['bf'][i]} | "
-            f"{f(mc.get('log10_bf01'), 4)} | {th['mc'][i]} | {mc.get('decision', '–')} | {'yes' if m['included_in_decision'] else 'no (biased)'} |"
+            f"{f(mc.get('log10_bf01'), 4)} | {th['mc'][i]} | {mc.get('decision', '–')} | "
+            f"{'yes' if m['thesis']['included_in_decision'] else 'no (biased)'} | {cov.get('decision_pe', '–')} / {cov.get('decision_mc', '–')} |"
         )
     agree_pe = sum(
-        t["metrics"][k]["parameter_estimation"].get("decision") == th["pe"][i]
+        t["metrics"][k]["thesis"]["parameter_estimation"].get("decision") == th["pe"][i]
         for i, k in enumerate(KEYS)
         if k in t["metrics"]
     )
     agree_mc = sum(
-        t["metrics"][k]["model_comparison"].get("decision") == th["mc"][i]
+        t["metrics"][k]["thesis"]["model_comparison"].get("decision") == th["mc"][i]
         for i, k in enumerate(KEYS)
         if k in t["metrics"]
     )
@@ -131,7 +143,7 @@ for tc, th in TH.items():
     w(
         f"\nPer-metric agreement with the thesis: PE {agree_pe}/8, MC {agree_mc}/8, likelihood family {agree_f}/8.\n"
     )
-    warns = [f"- {k}: {x}" for k, m in t["metrics"].items() for x in m["warnings"]]
+    warns = [f"- {k}: {x['text']}" for k, m in t["metrics"].items() for x in m["warnings"]]
     if warns:
         w(
             "<details><summary>Warnings of this test case</summary>\n\n"
