@@ -334,3 +334,21 @@ def test_the_uncertain_table_shows_the_whole_distribution(synthetic):
     assert rows == [["payload_fraction", "uniform(loc=0, scale=1)"]]
     assert tables.distribution_text({"distribution": "beta", "args": [2.0, 5.0], "loc": 0.6, "scale": 0.4}) \
         == "beta(2, 5, loc=0.6, scale=0.4)"
+
+
+def test_an_acceptance_never_stands_beside_samples_that_contradict_it(synthetic):
+    import copy
+    import dataclasses
+
+    case = copy.deepcopy(synthetic.test_cases["TC1"])
+    assert case.verdict == "TC1 accepted (both approaches)" and case.guard_objections == []
+    m = case.metrics["rearward_amplification"]
+    # the thesis's rule leaves a biased metric out; its samples still say 10 % within ε
+    m.included, m.exclusion_reason = False, "excluded from the decision: biased"
+    m.guard = dataclasses.replace(m.guard, share_within_eps=0.10)
+    decide_test_case(case)
+    assert case.decision == {"parameter_estimation": "accepted", "model_comparison": "accepted"}
+    assert case.verdict == ("TC1 accepted (both approaches); but the samples disagree: "
+                            "rearward_amplification 10.0 % within ε (excluded from the decision)")
+    rejected = synthetic.test_cases["TC2"]
+    assert "disagree" not in rejected.verdict          # a rejection needs no such word

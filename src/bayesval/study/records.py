@@ -334,7 +334,24 @@ class TestCaseRecord:
                 said[a] = "accepted"
         pe, mc = (said[a] for a in APPROACHES)
         text = f"{pe} (both approaches)" if pe == mc else f"parameter estimation {pe}; model comparison {mc}"
+        objections = self.guard_objections if "accepted" in (pe, mc) else []
+        if objections:
+            text += "; but the samples disagree: " + ", ".join(objections)
         return f"{self.name} {text}"
+
+    @property
+    def guard_objections(self) -> list[str]:
+        """Metrics whose samples contradict an acceptance — share within ε below c, or mean above ε —,
+        included or not: an acceptance never stands beside them unsaid (a metric left out as biased
+        still holds the samples' word)."""
+        out = []
+        for key, m in self.metrics.items():
+            g = m.guard
+            if g is None or not (g.share_within_eps < g.coverage or g.sample_mean > m.eps):
+                continue
+            why = "" if m.included else " (excluded from the decision)"
+            out.append(f"{key} {100 * g.share_within_eps:.1f} % within ε{why}")
+        return out
 
 
 @dataclass
