@@ -350,5 +350,11 @@ def test_an_acceptance_never_stands_beside_samples_that_contradict_it(synthetic)
     assert case.decision == {"parameter_estimation": "accepted", "model_comparison": "accepted"}
     assert case.verdict == ("TC1 accepted (both approaches); but the samples disagree: "
                             "rearward_amplification 10.0 % within ε (excluded from the decision)")
+    fake = copy.copy(synthetic)
+    fake.test_cases = {"TC1": case, "TC2": synthetic.test_cases["TC2"]}
+    summary = tables.summary_table(fake)
+    assert summary.rows[0][1] == "Accepted" and summary.notes == {0: [
+        "TC1: an acceptance the samples disagree with: rearward_amplification 10.0 % within ε "
+        "(excluded from the decision)"]}
     rejected = synthetic.test_cases["TC2"]
     assert "disagree" not in rejected.verdict          # a rejection needs no such word

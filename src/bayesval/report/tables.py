@@ -321,9 +321,12 @@ def summary_table(result: StudyResult) -> Table:
     rows = [[name, *(tc.decision[a].capitalize() for a in approaches),
              " / ".join(tc.thesis_decision.get(a, "inconclusive") for a in approaches),
              ", ".join(tc.excluded_metrics) or "none"] for name, tc in result.test_cases.items()]
+    notes = {i: [f"{tc.name}: an acceptance the samples disagree with: {', '.join(tc.guard_objections)}"]
+             for i, tc in enumerate(result.test_cases.values())
+             if tc.guard_objections and "accepted" in tc.decision.values()}
     return Table("Final decision per test case", ["Test case", "Parameter estimation", "Model comparison",
                                                    "Thesis θ_l (PE / MC)", "Metrics excluded"], rows,
-                 footer=[tc.verdict for tc in result.test_cases.values()])
+                 notes=notes, footer=[tc.verdict for tc in result.test_cases.values()])
 
 
 def run_tables(result: StudyResult) -> list[Table]:
