@@ -100,3 +100,36 @@ def test_family_auto_lists_each_family_with_its_evidence_and_weight(tmp_path):
 def test_location_cannot_be_family_free(tmp_path):
     res = _run(tmp_path, np.linspace(0.01, 0.02, 20), "--family", "none", "--eps", "0.06")
     assert res.exit_code == 2 and "θ_l" in res.output
+
+
+def test_columns_are_tested_jointly_on_the_same_rows(tmp_path):
+    rng = np.random.default_rng(4)
+    a = rng.uniform(0.0, 0.05, 200)
+    b = a + rng.uniform(0.0, 0.01, 200)                       # b > a on every row: H0 of b implies a's
+    p = tmp_path / "ab.csv"
+    p.write_text("a,b\n" + "".join(f"{x},{y}\n" for x, y in zip(a, b, strict=True)))
+    out = tmp_path / "j.json"
+    args = ["--columns", "a,b", "--eps", "0.045,0.045", "--family", "none", "--functional", "coverage:0.85"]
+    res = CliRunner().invoke(app, ["test", str(p), *args, "--json", str(out), "--seed", "2"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(out.read_text())
+    j = doc["joint"]
+    assert set(doc["columns"]) == {"a", "b"} and doc["eps"] == [0.045, 0.045]
+    assert {"p_h0", "kappa", "decision", "marginal_p_h0"} <= set(j)
+    # comonotone columns: P(all) is the smaller marginal exactly
+    assert j["p_h0"] == min(j["marginal_p_h0"].values()) == j["marginal_p_h0"]["b"]
+    # each column's own test is there with its keys
+    assert doc["columns"]["a"]["functional"]["name"] == "coverage:0.85"
+    assert "jointly" in res.output
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--columns", "a", "--eps", "0.05"], "--columns"),
+    (["--columns", "a,b", "--eps", "0.05,0.04,0.03"], "--eps"),
+    (["--columns", "a,zz", "--eps", "0.05"], "zz"),
+])
+def test_bad_joint_options_are_one_line(tmp_path, args, needle):
+    p = tmp_path / "ab.csv"
+    p.write_text("a,b\n" + "".join(f"{0.01 * (i % 5)},{0.02}\n" for i in range(20)))
+    res = CliRunner().invoke(app, ["test", str(p), "--family", "none", "--functional", "mean", *args])
+    assert res.exit_code == 2 and needle in res.output and "Traceback" not in res.output

@@ -29,7 +29,7 @@ from bayesval.hypothesis.results import (
 from bayesval.report import figures, tables
 from bayesval.report.html import write_report
 from bayesval.serialize import jsonable
-from bayesval.study.analyse import campaign_d
+from bayesval.study.analyse import campaign_d, joint_of_case
 from bayesval.study.decide import decide_test_case, guard
 from bayesval.study.options import AnalysisOptions
 from bayesval.study.records import (
@@ -164,6 +164,7 @@ def synthetic(tmp_path_factory) -> StudyResult:
                                    biased)
         cases[tc] = TestCaseRecord(tc, info.test_case_descriptions[tc], info.test_cases[tc], metrics)
         decide_test_case(cases[tc])
+        joint_of_case(cases[tc], {k: campaign_d(ds, tc, k)[:2] for k in METRICS}, AnalysisOptions(), seed=3)
     res = StudyResult(
         info=info,
         test_cases=cases,
@@ -358,3 +359,19 @@ def test_an_acceptance_never_stands_beside_samples_that_contradict_it(synthetic)
         "(excluded from the decision)"]}
     rejected = synthetic.test_cases["TC2"]
     assert "disagree" not in rejected.verdict          # a rejection needs no such word
+
+
+def test_the_verdict_table_shows_the_joint_test_beside_the_final_decision(synthetic):
+    tc1, tc2 = synthetic.test_cases["TC1"], synthetic.test_cases["TC2"]
+    # TC1: both metrics far inside ε on every sample
+    assert tc1.joint.decision == "valid" and tc1.joint.posterior.bound == "lower"
+    # TC2's rearward amplification is excluded as biased: one metric left, nothing to join
+    assert tc2.joint is None and tc2.joint_reason == "1 metric(s) in the decision: nothing to join"
+    table = tables.verdict_table(tc1)
+    row = table.rows[-2]
+    assert row[0] == "Jointly: every metric in the decision" and row[9] == "Valid" and row[5].startswith("≥ ")
+    assert "independent" in table.notes[len(table.rows) - 2][0]
+    doc = json.loads(synthetic.results_path.read_text())
+    assert doc["test_cases"]["TC1"]["joint"]["decision"] == "valid"
+    assert set(doc["test_cases"]["TC1"]["joint"]["marginal_p_h0"]) == set(METRICS) - set(
+        tc1.excluded_metrics)

@@ -82,6 +82,55 @@ def run_tests(y, family: str, eps: float, method: str = "default", prior_h0: flo
     return out
 
 
+def _names(columns: str, column: str) -> list[str]:
+    names = [c.strip() for c in columns.split(",") if c.strip()]
+    if len(names) < 2 or len(set(names)) != len(names):
+        raise ParameterError("--columns", columns, "give at least two different column names, "
+                             "comma-separated", SOURCE)
+    if column != "d" and column not in names:
+        raise ParameterError("--column", column, "goes with one column; with --columns name them all there",
+                             SOURCE)
+    return names
+
+
+def _limits(eps: str, m: int) -> list[float]:
+    """ε per column from ``--eps``: one number for all, or ``m`` comma-separated ones."""
+    from bayesval.hypothesis._inputs import as_eps
+
+    parts = [p.strip() for p in str(eps).split(",")]
+    if len(parts) not in (1, m):
+        raise ParameterError("--eps", eps, f"give one limit for all columns or one per column ({m})", SOURCE)
+    return [as_eps(p, SOURCE) for p in parts] * (m if len(parts) == 1 else 1)
+
+
+def run_joint(data: Path, names: list[str], limits: list[float], functional: str, coverage: float | None,
+              threshold: float, seed: int | None) -> dict:
+    """The ``joint`` section of ``bayesval test --columns``: the joint hypothesis
+    (:func:`bayesval.hypothesis.joint.joint_hypothesis`) on the columns' rows, each with its ε."""
+    from bayesval.hypothesis.joint import joint_hypothesis
+    from bayesval.likelihood.data import read_column
+
+    f = f"coverage:{coverage}" if coverage is not None else functional
+    y = np.column_stack([read_column(data, n) for n in names])
+    return joint_hypothesis(y, f, limits, names=names, threshold=threshold, random_seed=seed,
+                            source=str(data)).to_dict()
+
+
+def _joint_table(j: dict):
+    from rich.table import Table
+
+    bound = {"lower": "≥ ", "upper": "≤ "}.get(j["p_h0_bound"] or "", "")
+    t = Table(title=f"jointly: every column's H0 ({', '.join(j['columns'])}), n = {j['n']}, "
+              "Bayesian bootstrap", title_justify="left")
+    for name in ("column", "P(H0 | d)"):
+        t.add_column(name)
+    for name, p in j["marginal_p_h0"].items():
+        t.add_row(name, f"{p:.4g}")
+    t.add_row("all (κ)", f"{bound}{j['p_h0']:.4g} → {j['decision']}")
+    t.add_row("if independent", f"{j['product_of_marginals']:.4g}")
+    return t
+
+
 def _table(out: dict):
     from rich.table import Table
 
@@ -123,8 +172,13 @@ def test(
     family: Annotated[str, typer.Option(
         "--family", help="Likelihood family (scipy.stats name, e.g. beta), auto (averaged over the "
         "best-ranked families) or none (family-free).")],
-    eps: Annotated[float, typer.Option("--eps", help="The limit ε of d (Table 5.4).")],
+    eps: Annotated[str, typer.Option("--eps", help="The limit ε of d (Table 5.4); with --columns one per "
+                                     "column, comma-separated (or one for all).")],
     column: Column = "d",
+    columns: Annotated[str | None, typer.Option(
+        "--columns", help="Comma-separated columns tested jointly: P(every column's H0 | d) on the same "
+        "rows, family-free (Bayesian bootstrap, one weight vector for all), beside each column's tests.")]
+    = None,
     functional: Annotated[str, typer.Option(
         "--functional", help="location (θ_l of the family, the thesis), mean, median, quantile:Q or "
         "coverage (H0: P(d <= eps) >= --coverage).")] = "location",
@@ -150,13 +204,30 @@ def test(
         raise ParameterError("--priors", priors, "must be default or thesis (Eq. 5.2, 5.3)", SOURCE)
     if coverage is not None and not 0.0 < coverage < 1.0:
         raise ParameterError("--coverage", coverage, "must lie in (0, 1)", SOURCE)
-    y = read_column(data, column)
-    out = run_tests(np.asarray(y, dtype=float), family, eps, mc_method or method or "default", prior_h0,
-                    threshold, seed, source=f"{data}:{column}", functional=functional, coverage=coverage,
-                    priors=priors or "default")
+    names = _names(columns, column) if columns is not None else [column]
+    limits = _limits(eps, len(names))
+    kwargs = dict(source="", functional=functional, coverage=coverage, priors=priors or "default")
+    docs = {}
+    for name, limit in zip(names, limits, strict=True):
+        kwargs["source"] = f"{data}:{name}"
+        docs[name] = run_tests(read_column(data, name), family, limit, mc_method or method or "default",
+                               prior_h0, threshold, seed, **kwargs)
+    if columns is None:
+        out = docs[column]
+    else:
+        out = {"data": {"source": str(data), "n": docs[names[0]]["data"]["n"]}, "family": family,
+               "eps": limits, "columns": docs,
+               "joint": run_joint(data, names, limits, functional, coverage, threshold, seed)}
     if json_out is not None:
         json_out.write_text(json.dumps(out, indent=2))
     console = stdout_console()
+    if columns is not None:
+        for doc in docs.values():
+            console.print(_table(doc))
+        console.print(_joint_table(out["joint"]))
+        if json_out is not None:
+            console.print(f"wrote {json_out}", markup=False, highlight=False)
+        return
     console.print(_table(out))
     for note in out["functional"]["notes"]:
         console.print(f"[dim]note ({escape(out['functional']['name'])}):[/dim] {escape(str(note))}")

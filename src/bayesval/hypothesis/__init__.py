@@ -12,14 +12,16 @@ The thesis's test on the location parameter θ_l of a likelihood family, H0: θ_
 Hypotheses on functionals that mean the same in every family (mean, median, quantiles, coverage
 P(d ≤ ε) ≥ c), by one family, family-free (Bayesian bootstrap, binomial coverage test) or
 family-averaged: :func:`functional_hypothesis` (:mod:`.functionals`, :mod:`.bootstrap`,
-:mod:`.averaging`). The decision rules are :mod:`.decisions`.
+:mod:`.averaging`). Several metrics of the same samples at once: :func:`joint_hypothesis`
+(P(every H0_j | d), :mod:`.joint`). The decision rules are :mod:`.decisions`.
 """
 
 from bayesval.hypothesis.inference import functional_hypothesis
+from bayesval.hypothesis.joint import joint_hypothesis
 from bayesval.hypothesis.model_comparison import model_comparison, model_comparison_scan
 from bayesval.hypothesis.parameter_estimation import parameter_estimation
 from bayesval.hypothesis.ppc import posterior_predictive_check
 from bayesval.hypothesis.quadrature import DatasetEvidence, EvidenceSet
 
-__all__ = ["DatasetEvidence", "EvidenceSet", "functional_hypothesis", "model_comparison",
+__all__ = ["DatasetEvidence", "EvidenceSet", "functional_hypothesis", "joint_hypothesis", "model_comparison",
            "model_comparison_scan", "parameter_estimation", "posterior_predictive_check"]

@@ -273,6 +273,17 @@ def verdict_table(case: TestCaseRecord) -> Table:
            else "")
     thesis_final = " / ".join(case.thesis_decision.get(a, "inconclusive") for a in ("parameter_estimation",
                                                                                      "model_comparison"))
+    j = case.joint
+    if j is not None:
+        bound = {"lower": "≥ ", "upper": "≤ "}.get(j.posterior.bound or "", "")
+        rows.append(["Jointly: every metric in the decision", "all of the above", percent(j.share_all_within),
+                     "–", "–", bound + fmt(j.p_h0, 3), "–", "–", bound + percent(j.kappa, 1),
+                     j.decision.capitalize(), "", "", "beside"])
+        notes[len(rows) - 1] = [
+            f"P(every H0 | d) = {bound}{fmt(j.p_h0, 3)} on the {j.n} samples usable in all "
+            f"{len(j.names)} metrics (Bayesian bootstrap, one weight vector for all): against "
+            f"{fmt(j.product, 3)} if they were independent and {fmt(j.smallest_marginal, 3)} for the "
+            "weakest alone; shown beside the final decision, which §5.4.2.3 takes metric by metric"]
     rows.append(["Final decision", "", "", "", "", "", case.decision["parameter_estimation"].capitalize(),
                  "", "", case.decision["model_comparison"].capitalize(), "", thesis_final, ""])
     rule = first.rule if first else "functional"

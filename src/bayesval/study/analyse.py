@@ -22,6 +22,8 @@ import xarray as xr
 
 from bayesval.errors import ParameterError
 from bayesval.hypothesis.decisions import rope_decision
+from bayesval.hypothesis.functionals import parse_functional
+from bayesval.hypothesis.joint import joint_hypothesis
 from bayesval.parallel import as_completed, local_pool
 from bayesval.progress import NullProgress, Progress
 from bayesval.study.decide import decide_test_case, fill_record
@@ -330,11 +332,13 @@ def analyse_campaign(campaign: xr.Dataset, info: StudyInfo, out: Path, *,
         for tc in tcs}
     seed = int(info.seed) if info.seed is not None else None
     pending = {}
+    columns: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
     with local_pool(workers, len(tcs) * len(metrics)) if executor is None else nullcontext(executor) as pool:
         for i_tc, tc in enumerate(tcs):
             for i_m, metric in enumerate(metrics):
                 eps = info.metrics[metric]
                 d, usable, notes = campaign_d(campaign, tc, metric)
+                columns[tc, metric] = (d, usable)
                 y = d[usable]
                 record = MetricRecord(tc, metric, info.label(metric), eps, DataSummary.of(d, usable),
                                       functional=str(options.functional_for(info.metric_functionals.get(metric),
@@ -364,6 +368,31 @@ def analyse_campaign(campaign: xr.Dataset, info: StudyInfo, out: Path, *,
     timings["analysis"] = time.perf_counter() - t0
     timings.update({f"analysis.{k}": v for k, v in stage_t.items()})
     progress.finish("analysis", timings["analysis"])
-    for case in cases.values():
+    t_joint = time.perf_counter()
+    for i_tc, case in enumerate(cases.values()):
         decide_test_case(case)
+        joint_of_case(case, {m: columns[case.name, m] for m in case.metrics}, options,
+                      None if seed is None else seed + 1000 * i_tc + 999)
+    timings["analysis.joint"] = time.perf_counter() - t_joint
     return cases
+
+
+def joint_of_case(case: TestCaseRecord, columns: dict[str, tuple[np.ndarray, np.ndarray]],
+                  options: AnalysisOptions, seed: int | None) -> None:
+    """P(every included metric's H0 | d) of one test case (:mod:`bayesval.hypothesis.joint`), on the
+    samples usable in all of them, each metric with its own functional and ε; the reason where none."""
+    included = [m for m in case.metrics.values() if m.included]
+    if len(included) < 2:
+        case.joint_reason = f"{len(included)} metric(s) in the decision: nothing to join"
+        return
+    if any(parse_functional(m.functional).kind == "location" for m in included):
+        case.joint_reason = "the deciding functional is θ_l of a family; the joint test is family-free"
+        return
+    usable = np.logical_and.reduce([columns[m.metric][1] for m in included])
+    y = np.column_stack([columns[m.metric][0][usable] for m in included])
+    try:
+        case.joint = joint_hypothesis(y, [m.functional for m in included], [m.eps for m in included],
+                                      names=[m.metric for m in included], threshold=options.threshold,
+                                      random_seed=seed, source=f"test case {case.name}")
+    except ParameterError as exc:
+        case.joint_reason = exc.reason

@@ -22,6 +22,7 @@ import xarray as xr
 
 from bayesval.hypothesis.decisions import Decision, FinalDecision
 from bayesval.hypothesis.functionals import FunctionalResult
+from bayesval.hypothesis.joint import JointResult
 from bayesval.hypothesis.results import ModelComparisonResult, ParameterEstimationResult, PPCResult
 from bayesval.serialize import jsonable
 
@@ -303,6 +304,9 @@ class TestCaseRecord:
     metrics: dict[str, MetricRecord]
     decision: dict[str, FinalDecision] = field(default_factory=dict)          # by the study's rule
     thesis_decision: dict[str, FinalDecision] = field(default_factory=dict)   # by the thesis's test
+    #: P(every included metric's H0 | d), family-free on the same samples (shown beside the decision)
+    joint: JointResult | None = None
+    joint_reason: str | None = None                                            # why there is none
 
     @property
     def included_metrics(self) -> list[str]:

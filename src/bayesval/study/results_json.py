@@ -132,6 +132,8 @@ def document(result: StudyResult) -> dict[str, Any]:
                 "verdict": tc.verdict,
                 "included_metrics": tc.included_metrics,
                 "excluded_metrics": tc.excluded_metrics,
+                "joint": tc.joint.to_dict() if tc.joint is not None else None,
+                "joint_reason": tc.joint_reason,
                 "metrics": {k: metric_document(m) for k, m in tc.metrics.items()},
             }
             for name, tc in result.test_cases.items()
