@@ -133,3 +133,20 @@ def test_bad_joint_options_are_one_line(tmp_path, args, needle):
     p.write_text("a,b\n" + "".join(f"{0.01 * (i % 5)},{0.02}\n" for i in range(20)))
     res = CliRunner().invoke(app, ["test", str(p), "--family", "none", "--functional", "mean", *args])
     assert res.exit_code == 2 and needle in res.output and "Traceback" not in res.output
+
+
+def test_against_measured_runs_is_a_two_sample_test(tmp_path):
+    rng = np.random.default_rng(6)
+    a, m = tmp_path / "a.csv", tmp_path / "m.csv"
+    a.write_text("x\n" + "".join(f"{v}\n" for v in rng.normal(1.01, 0.05, 300)))
+    m.write_text("x\n" + "".join(f"{v}\n" for v in rng.normal(1.0, 0.05, 12)))     # 12 test-track runs
+    out = tmp_path / "t.json"
+    res = CliRunner().invoke(app, ["test", str(a), "--against", str(m), "--column", "x", "--eps", "0.1",
+                                   "--family", "none", "--json", str(out), "--seed", "3"])
+    assert res.exit_code == 0, res.output
+    t = json.loads(out.read_text())["two_sample"]
+    assert t["name"] == "relative_difference:mean" and t["decision_pe"] == "valid"
+    assert {"family", "posterior_mean", "hdi", "p_h0", "log10_bf01", "decision_pe", "decision_mc"} <= set(t)
+    bad = CliRunner().invoke(app, ["test", str(a), "--against", str(m), "--column", "x", "--eps", "0.1",
+                                   "--family", "none", "--functional", "coverage"])
+    assert bad.exit_code == 2 and "functional" in bad.output and "Traceback" not in bad.output

@@ -116,6 +116,36 @@ def run_joint(data: Path, names: list[str], limits: list[float], functional: str
                             source=str(data)).to_dict()
 
 
+def _two_sample(data: Path, against: Path, column: str, eps: str, family: str, functional: str,
+                threshold: float, seed: int | None, json_out: Path | None) -> None:
+    """``bayesval test A.csv --against M.csv``: the two-sample test of the relative difference of F."""
+    from bayesval.hypothesis._inputs import as_eps
+    from bayesval.hypothesis.two_sample import two_sample_hypothesis
+    from bayesval.likelihood.data import read_column
+    from bayesval.likelihood.families import FAMILIES, get_family
+
+    if family not in ("auto", "none") and family not in FAMILIES:
+        raise ParameterError("--family", family, "must be auto, none or one of "
+                             f"{', '.join(sorted(FAMILIES))}", SOURCE)
+    a, m = read_column(data, column), read_column(against, column)
+    result = two_sample_hypothesis(a, m, functional, as_eps(eps, SOURCE),
+                                   family=get_family(family) if family in FAMILIES else family,
+                                   threshold=threshold, random_seed=seed, source=f"{data}:{column}",
+                                   against_source=f"{against}:{column}")
+    out = {"data": {"source": f"{data}:{column}", "n": int(a.size)},
+           "against": {"source": f"{against}:{column}", "n": int(m.size)}, "family": family,
+           "eps": result.eps, "two_sample": result.to_dict()}
+    if json_out is not None:
+        json_out.write_text(json.dumps(out, indent=2))
+    console = stdout_console()
+    console.print(_table({"functional": out["two_sample"], "data": {"n": int(a.size + m.size)},
+                          "parameter_estimation": None, "model_comparison": None, "ppc": None}))
+    for note in result.notes:
+        console.print(f"[dim]note:[/dim] {escape(str(note))}")
+    if json_out is not None:
+        console.print(f"wrote {json_out}", markup=False, highlight=False)
+
+
 def _joint_table(j: dict):
     from rich.table import Table
 
@@ -179,9 +209,13 @@ def test(
         "--columns", help="Comma-separated columns tested jointly: P(every column's H0 | d) on the same "
         "rows, family-free (Bayesian bootstrap, one weight vector for all), beside each column's tests.")]
     = None,
-    functional: Annotated[str, typer.Option(
-        "--functional", help="location (θ_l of the family, the thesis), mean, median, quantile:Q or "
-        "coverage (H0: P(d <= eps) >= --coverage).")] = "location",
+    functional: Annotated[str | None, typer.Option(
+        "--functional", help="location (θ_l of the family, the thesis; the default), mean, median, "
+        "quantile:Q or coverage (H0: P(d <= eps) >= --coverage); with --against mean (the default), "
+        "median or quantile:Q.")] = None,
+    against: Annotated[Path | None, typer.Option(
+        "--against", help="CSV of measured (or reference) runs, not paired with DATA: H0: |F(DATA) - "
+        "F(AGAINST)| / |F(AGAINST)| <= eps for the functional F of --column in both.")] = None,
     coverage: Annotated[float | None, typer.Option(
         "--coverage", help="c of --functional coverage (default 0.95).")] = None,
     priors: Priors = None,
@@ -204,6 +238,13 @@ def test(
         raise ParameterError("--priors", priors, "must be default or thesis (Eq. 5.2, 5.3)", SOURCE)
     if coverage is not None and not 0.0 < coverage < 1.0:
         raise ParameterError("--coverage", coverage, "must lie in (0, 1)", SOURCE)
+    if against is not None:
+        if columns is not None:
+            raise ParameterError("--against", against, "compares one column of two files; drop --columns",
+                                 SOURCE)
+        _two_sample(data, against, column, eps, family, functional or "mean", threshold, seed, json_out)
+        return
+    functional = functional or "location"
     names = _names(columns, column) if columns is not None else [column]
     limits = _limits(eps, len(names))
     kwargs = dict(source="", functional=functional, coverage=coverage, priors=priors or "default")

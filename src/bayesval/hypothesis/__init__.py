@@ -13,7 +13,8 @@ Hypotheses on functionals that mean the same in every family (mean, median, quan
 P(d ≤ ε) ≥ c), by one family, family-free (Bayesian bootstrap, binomial coverage test) or
 family-averaged: :func:`functional_hypothesis` (:mod:`.functionals`, :mod:`.bootstrap`,
 :mod:`.averaging`). Several metrics of the same samples at once: :func:`joint_hypothesis`
-(P(every H0_j | d), :mod:`.joint`). The decision rules are :mod:`.decisions`.
+(P(every H0_j | d), :mod:`.joint`); two groups that are not paired (measured runs against a model):
+:func:`two_sample_hypothesis` (:mod:`.two_sample`). The decision rules are :mod:`.decisions`.
 """
 
 from bayesval.hypothesis.inference import functional_hypothesis
@@ -22,6 +23,8 @@ from bayesval.hypothesis.model_comparison import model_comparison, model_compari
 from bayesval.hypothesis.parameter_estimation import parameter_estimation
 from bayesval.hypothesis.ppc import posterior_predictive_check
 from bayesval.hypothesis.quadrature import DatasetEvidence, EvidenceSet
+from bayesval.hypothesis.two_sample import two_sample_hypothesis
 
 __all__ = ["DatasetEvidence", "EvidenceSet", "functional_hypothesis", "joint_hypothesis", "model_comparison",
-           "model_comparison_scan", "parameter_estimation", "posterior_predictive_check"]
+           "model_comparison_scan", "parameter_estimation", "posterior_predictive_check",
+           "two_sample_hypothesis"]
