@@ -150,3 +150,18 @@ def test_against_measured_runs_is_a_two_sample_test(tmp_path):
     bad = CliRunner().invoke(app, ["test", str(a), "--against", str(m), "--column", "x", "--eps", "0.1",
                                    "--family", "none", "--functional", "coverage"])
     assert bad.exit_code == 2 and "functional" in bad.output and "Traceback" not in bad.output
+
+
+def test_prior_sensitivity_goes_into_the_json(tmp_path):
+    y = np.random.default_rng(0).beta(3.0, 90.0, 300)
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(app, ["test", str(_csv(tmp_path, y)), "--family", "beta", "--eps", "0.06",
+                                   "--prior-sensitivity", "--json", str(out), "--seed", "1"])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(out.read_text())["prior_sensitivity"]
+    assert [r["prior"] for r in rows][:4] == ["thesis's θ ~ U(0, 1)", "θ ~ U(0, 0.5)", "θ ~ Beta(1, 5)",
+                                              "θ ~ half-normal(0, 0.1)"]
+    assert all({"prior", "log10_bf01", "kappa", "decision"} <= set(r) for r in rows)
+    mc = json.loads(out.read_text())["model_comparison"]
+    assert rows[0]["log10_bf01"] == pytest.approx(mc["log10_bf01"], abs=1e-6)
+    assert "prior sensitivity" in res.output

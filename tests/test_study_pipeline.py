@@ -253,3 +253,35 @@ def test_a_ppc_on_too_few_effective_draws_does_not_count(monkeypatch):
     assert lik.family == "norm"
     assert lik.rejected[0].family == "uniform"
     assert f"5 effective posterior draws (< {MIN_PPC_EFFECTIVE_DRAWS})" in lik.rejected[0].reason
+
+
+def test_prior_sensitivity_enters_the_record_json_and_report_table(tmp_path):
+    from bayesval.campaign import load_study
+    from bayesval.report import tables
+    from bayesval.study.results_json import metric_document
+
+    rng = np.random.default_rng(3)
+    n = 200
+    d = np.stack([rng.beta(3, 80, n), rng.beta(6, 200, n)], axis=-1)[:, None, :]
+    ds = xr.Dataset(
+        {"d": (("sample", "test_case", "metric"), d), "payload_fraction": ("sample", rng.random(n))},
+        coords={"sample": np.arange(n), "test_case": ["TC1"], "metric": ["a", "b"]},
+    )
+    info = _info(load_study(), metrics={"a": 0.05, "b": 0.03})
+    opts = AnalysisOptions(families=("beta", "truncnorm"), prior_sensitivity=True, eps_scan=False)
+    case = analyse_campaign(ds, info, tmp_path, options=opts, workers=0)["TC1"]
+    for key in ("a", "b"):
+        m = case.metrics[key]
+        s = m.thesis.prior_sensitivity
+        assert s is not None
+        assert s.rows[0].log10_bf01 == pytest.approx(m.model_comparison.log10_bf01, abs=1e-6)
+        doc = metric_document(m)["thesis"]["prior_sensitivity"]
+        assert len(doc) == 6 and doc[0]["prior"].startswith("thesis's")
+        flagged = [n for n in m.notes if n.text.startswith("prior sensitivity")]
+        assert bool(flagged) == bool(s.flips)
+    table = tables.prior_sensitivity_table(case)
+    assert len(table.rows) == 2 and table.columns[2].startswith("thesis's")
+    off = analyse_campaign(ds, info, tmp_path / "off", options=AnalysisOptions(families=("beta",),
+                                                                              eps_scan=False), workers=0)
+    assert off["TC1"].metrics["a"].thesis.prior_sensitivity is None
+    assert tables.prior_sensitivity_table(off["TC1"]).rows == []

@@ -110,7 +110,9 @@ class AnalysisSpec(_Strict):
     inference that decides (``none``: family-free Bayesian bootstrap, ``auto``: averaged over the
     best-ranked families, or a scipy.stats family name); ``rule = "thesis"`` makes the thesis's test on
     the chosen family's location parameter decide, with the thesis's priors; ``priors`` the nuisance
-    priors of the family-based tests (``default`` or ``thesis``, Eq. 5.2/5.3)."""
+    priors of the family-based tests (``default`` or ``thesis``, Eq. 5.2/5.3); ``prior_sensitivity``: the
+    thesis's log10 B01 and κ also under other priors of θ and the nuisance
+    (:mod:`bayesval.hypothesis.prior_sensitivity`)."""
 
     functional: str = "coverage"
     coverage: float = 0.95
@@ -118,6 +120,7 @@ class AnalysisSpec(_Strict):
     rule: str = "functional"
     priors: str = "default"
     top_families: int = 5
+    prior_sensitivity: bool = False
 
 
 class ReferenceSpec(_Strict):

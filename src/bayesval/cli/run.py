@@ -16,6 +16,7 @@ from bayesval.cli.options import (
     Functional,
     McMethod,
     Priors,
+    PriorSensitivity,
     Resume,
     Samples,
     Scheduler,
@@ -82,6 +83,7 @@ def run(
     family: StudyFamily = None,
     priors: Priors = None,
     thesis: Thesis = False,
+    prior_sensitivity: PriorSensitivity = None,
     analysis_workers: AnalysisWorkers = None,
     progress: ShowProgress = True,
 ) -> None:
@@ -91,6 +93,7 @@ def run(
     loaded = load_study(study)
     options = analysis_options(loaded, thesis=thesis, exclude_biased=not include_biased,
                                mc_method=mc_method, draws=draws, tune=tune, select=select,
-                               functional=functional, coverage=coverage, family=family, priors=priors)
+                               functional=functional, coverage=coverage, family=family, priors=priors,
+                               prior_sensitivity=prior_sensitivity)
     run_and_print(loaded, out, options=options, progress=progress, samples=samples, workers=workers,
                   scheduler=scheduler, resume=resume, analysis_workers=analysis_workers)

@@ -29,7 +29,8 @@ SOURCE = "command line"
 
 def run_tests(y, family: str, eps: float, method: str = "default", prior_h0: float = 0.5,
               threshold: float = 0.9, random_seed: int | None = None, source: str = "argument", *,
-              functional: str = "location", coverage: float | None = None, priors: str = "default") -> dict:
+              functional: str = "location", coverage: float | None = None, priors: str = "default",
+              sensitivity: bool = False) -> dict:
     """The JSON document of ``bayesval test``: ``data``, ``family``, ``eps``, the thesis's
     ``parameter_estimation``, ``model_comparison`` and ``ppc`` on θ_l of ``family`` (null with a
     ``thesis_reason`` where no family can carry them, e.g. constant data), and ``functional``."""
@@ -78,6 +79,11 @@ def run_tests(y, family: str, eps: float, method: str = "default", prior_h0: flo
                    model_comparison=mc.to_dict(), ppc=ppc.to_dict())
         if fam is None:
             out["thesis_family"] = thesis.name
+        if sensitivity:
+            from bayesval.hypothesis.prior_sensitivity import prior_sensitivity
+
+            out["prior_sensitivity"] = prior_sensitivity(y, thesis, eps, prior_h0=prior_h0,
+                                                         threshold=threshold, source=source).to_dict()
     out["functional"] = result.to_dict()
     return out
 
@@ -144,6 +150,21 @@ def _two_sample(data: Path, against: Path, column: str, eps: str, family: str, f
         console.print(f"[dim]note:[/dim] {escape(str(note))}")
     if json_out is not None:
         console.print(f"wrote {json_out}", markup=False, highlight=False)
+
+
+def _sensitivity_table(rows: list[dict]):
+    from rich.table import Table
+
+    t = Table(title="prior sensitivity of the thesis's model comparison", title_justify="left")
+    for name in ("prior", "log10 B01", "κ", "decision"):
+        t.add_column(name)
+    for r in rows:
+        if r["log10_bf01"] is None:
+            t.add_row(r["prior"], "–", "–", r["reason"] or "")
+            continue
+        t.add_row(r["prior"], f"{r['log10_bf01']:.5g} ± {r['log10_bf01_error']:.1g}",
+                  f"{100 * r['kappa']:.2f} %", r["decision"] + (" (flips)" if r["flips"] else ""))
+    return t
 
 
 def _joint_table(j: dict):
@@ -224,6 +245,9 @@ def test(
         "--method", hidden=True, callback=checked_by(check_mc_method), help="Old name of --mc-method."
     )] = None,
     prior_h0: Annotated[float, typer.Option("--prior-h0", help="Prior probability of H0.")] = 0.5,
+    sensitivity: Annotated[bool, typer.Option(
+        "--prior-sensitivity", help="The thesis's log10 B01, κ and decision also under other priors of θ "
+        "and of the nuisance parameters (JSON: prior_sensitivity).")] = False,
     threshold: Annotated[float, typer.Option("--threshold", help="κ needed for 'valid' (§4.5).")] = 0.9,
     seed: Seed = None,
     json_out: Annotated[Path | None, json_file("Write the results as JSON here.")] = None,
@@ -252,7 +276,7 @@ def test(
     for name, limit in zip(names, limits, strict=True):
         kwargs["source"] = f"{data}:{name}"
         docs[name] = run_tests(read_column(data, name), family, limit, mc_method or method or "default",
-                               prior_h0, threshold, seed, **kwargs)
+                               prior_h0, threshold, seed, **kwargs, sensitivity=sensitivity)
     if columns is None:
         out = docs[column]
     else:
@@ -279,5 +303,7 @@ def test(
         console.print(out["thesis_reason"], markup=False, highlight=False)
     elif out["ppc"] is not None:
         console.print(out["ppc"]["note"], markup=False, highlight=False)
+    if out.get("prior_sensitivity"):
+        console.print(_sensitivity_table(out["prior_sensitivity"]))
     if json_out is not None:
         console.print(f"wrote {json_out}", markup=False, highlight=False)

@@ -167,6 +167,13 @@ class Family(ABC):
         moves with η are smoothed out there). Empty by default (a smooth family)."""
         return np.empty(0)
 
+    def theta_support(self, y: np.ndarray, constants: dict[str, float] | None = None,
+                      parameterisation: Parameterisation = "location") -> tuple[float, float]:
+        """The θ interval within [0, 1] where the model is defined (outside it the likelihood is
+        zero). Its ends are quadrature panel edges from the start: m(θ) may peak against them, far
+        from its main mode, where no panel of the main mode would look. [0, 1] by default."""
+        return (0.0, 1.0)
+
     def prior_deviations(self) -> list[dict[str, str]]:
         """Where this family's default priors deviate from the thesis's: one dict per parameter
         with ``parameter``, ``default``, ``thesis``, ``reason`` (and ``thesis_source``, the clause).

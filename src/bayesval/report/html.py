@@ -269,6 +269,9 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
         parts.append("<h3>Model comparison: model index and Bayes factor (§4.5; Fig. 5.9, Table 5.7)</h3>")
         parts.append(_img(fig["model_index"], f"{name} prior and posterior of the model index"))
         parts.append(tables.to_html(tables.mc_decision_table(case)))
+        sensitivity = tables.prior_sensitivity_table(case)
+        if sensitivity.rows:
+            parts.append(tables.to_html(sensitivity))
         parts.append("<h3>The thesis's log10 B01 and decisions as functions of ε (beyond the thesis)</h3>")
         parts.append(_p("Markers below each curve: decision at that ε (green valid, yellow inconclusive, red "
                         "invalid); circles model comparison, squares parameter estimation; dotted line: the "

@@ -294,6 +294,29 @@ def verdict_table(case: TestCaseRecord) -> Table:
                          "In decision"], rows, notes)
 
 
+def _sensitivity_cell(row) -> str:
+    if row.log10_bf01 is None:
+        return "–"
+    return f"{fmt(row.log10_bf01, 4)} ({row.decision}{', FLIPS' if row.flips else ''})"
+
+
+def prior_sensitivity_table(case: TestCaseRecord) -> Table:
+    """The thesis's log10 B01 (and decision) per metric under each prior of the sensitivity study
+    (:mod:`bayesval.hypothesis.prior_sensitivity`), a decision that flips marked; no rows where it was
+    not computed."""
+    rows, notes, columns = [], {}, None
+    for m in case.metrics.values():
+        s = m.thesis.prior_sensitivity if m.thesis is not None else None
+        if s is None:
+            continue
+        columns = columns or [r.prior for r in s.rows]
+        rows.append([m.label, s.family] + [_sensitivity_cell(r) for r in s.rows])
+        if s.flips:
+            notes[len(rows) - 1] = [f"the decision flips under {', '.join(s.flips)}"]
+    return Table(f"{case.name}: prior sensitivity of the thesis's log10 B01 (decision at κ ≥ threshold)",
+                 ["Metric", "Family", *(columns or [])], rows, notes)
+
+
 def beside_table(case: TestCaseRecord) -> Table:
     """The same functional by the other inference (family-averaged beside family-free, or the reverse),
     with the families' log evidence and weights."""

@@ -24,6 +24,7 @@ from bayesval.errors import ParameterError
 from bayesval.hypothesis.decisions import rope_decision
 from bayesval.hypothesis.functionals import parse_functional
 from bayesval.hypothesis.joint import joint_hypothesis
+from bayesval.hypothesis.prior_sensitivity import prior_sensitivity
 from bayesval.parallel import as_completed, local_pool
 from bayesval.progress import NullProgress, Progress
 from bayesval.study.decide import decide_test_case, fill_record
@@ -50,7 +51,7 @@ N_FIGURE_PREDICTIVE = 30
 N_DENSITY_POINTS = 300
 #: analysis steps whose times results.json reports (summed over the metrics)
 STAGES = ("likelihood", "parameter_estimation", "model_comparison", "ppc", "ppc_draws", "eps_scan",
-          "inference_io")
+          "prior_sensitivity", "inference_io")
 
 
 @dataclass
@@ -67,6 +68,7 @@ class Analysis:
     figures: FigureData = field(default_factory=FigureData)
     seconds: dict[str, float] = field(default_factory=dict)
     failures: dict[str, str] = field(default_factory=dict)
+    side_failures: list[str] = field(default_factory=list)     # of steps no decision rests on
     idata: Any = None
 
 
@@ -154,6 +156,11 @@ def analyse_metric(y: np.ndarray, eps: float, options: AnalysisOptions | None = 
     out.thesis = ThesisTest(family=family.name, priors=options.priors, parameter_estimation=pe,
                             model_comparison=mc, location_doc=family.location_doc,
                             prior_deviations=deviations)
+    if options.prior_sensitivity and mc is not None:
+        kw_ps = {"evidence": evidences.of(family), "prior_h0": options.prior_h0,
+                 "threshold": options.threshold}
+        out.thesis.prior_sensitivity = steps.run("prior_sensitivity", lambda: prior_sensitivity(
+            y, family, eps, **kw_ps), failures=out.side_failures)
     out.figures.density_x, out.figures.density = _fitted_density(y, family, sel.choice.params)
     if pe is not None:
         out.figures.predictive = steps.run(

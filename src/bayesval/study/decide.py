@@ -103,7 +103,13 @@ def fill_record(record: MetricRecord, analysis, options: AnalysisOptions) -> Non
     thesis_notes = [note for result, step in ((record.parameter_estimation, "parameter estimation"),
                                               (record.model_comparison, "model comparison"))
                     for note in diagnostic_notes(result, f"thesis (θ_l) {step}", thesis_decides)]
-    notes = [*record.notes, *ppc_notes, *lik, *functional_notes, *thesis_notes]
+    side = [Note(text, "side step") for text in analysis.side_failures]
+    sensitivity = record.thesis.prior_sensitivity if record.thesis is not None else None
+    if sensitivity is not None and sensitivity.flips:
+        text = (f"prior sensitivity: the thesis's model comparison says {sensitivity.rows[0].decision} "
+                f"under its priors but not under {', '.join(sensitivity.flips)}")
+        side.insert(0, Note(text, "thesis (θ_l) model comparison", thesis_decides))
+    notes = [*record.notes, *ppc_notes, *lik, *functional_notes, *thesis_notes, *side]
     record.guard = guard(record, coverage=_coverage_level(record, options))
     if record.guard is not None and not record.guard.agrees:
         notes.insert(0, Note(f"the guard disagrees: {record.guard.reason}", "guard", True))

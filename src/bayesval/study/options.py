@@ -50,6 +50,8 @@ class AnalysisOptions:
         parameter θ_l as the thesis did (its results are in every table either way).
     priors: nuisance priors of the family-based tests: ``"default"`` or ``"thesis"`` (Eq. 5.2, 5.3).
     threshold: κ needed for "valid" by model comparison (§4.5; 0.9).
+    prior_sensitivity: also give the thesis's log10 B01, κ and decision under the documented other
+        priors (:mod:`bayesval.hypothesis.prior_sensitivity`; two more quadratures per metric).
     source: where the values came from, named in errors.
     """
 
@@ -76,6 +78,7 @@ class AnalysisOptions:
     rule: str = "functional"
     priors: str = "default"
     threshold: float = 0.9
+    prior_sensitivity: bool = False
     source: str = "argument"
 
     def __post_init__(self) -> None:
@@ -112,7 +115,7 @@ class AnalysisOptions:
                 fail(name, "must be a number in the open interval (0, 1)")
         if self.mc_method not in MC_METHODS:
             fail("mc_method", "must be None, 'default' or 'model-index'")
-        for name in ("exclude_biased", "eps_scan", "beside"):
+        for name in ("exclude_biased", "eps_scan", "beside", "prior_sensitivity"):
             if not isinstance(getattr(self, name), bool):
                 fail(name, "must be true or false")
         stats = tuple(self.bias_statistics) if not isinstance(self.bias_statistics, str) \

@@ -23,6 +23,7 @@ import xarray as xr
 from bayesval.hypothesis.decisions import Decision, FinalDecision
 from bayesval.hypothesis.functionals import FunctionalResult
 from bayesval.hypothesis.joint import JointResult
+from bayesval.hypothesis.prior_sensitivity import PriorSensitivity
 from bayesval.hypothesis.results import ModelComparisonResult, ParameterEstimationResult, PPCResult
 from bayesval.serialize import jsonable
 
@@ -198,6 +199,7 @@ class ThesisTest:
     eps_scan: EpsScan | None = None
     location_doc: str | None = None             # what θ_l is in this family
     prior_deviations: tuple[dict[str, str], ...] = ()   # where the priors differ from the thesis's, and why
+    prior_sensitivity: PriorSensitivity | None = None   # log10 B01 and κ under other priors
 
     def decision(self, approach: str) -> Decision:
         result = getattr(self, approach)

@@ -62,7 +62,8 @@ def thesis_document(m: MetricRecord) -> dict[str, Any]:
             "parameter_estimation": _with_functional(_section(t.parameter_estimation)),
             "model_comparison": _with_functional(_section(t.model_comparison)),
             "eps_scan": _section(t.eps_scan) or None, "location_doc": t.location_doc,
-            "prior_deviations": list(t.prior_deviations)}
+            "prior_deviations": list(t.prior_deviations),
+            "prior_sensitivity": t.prior_sensitivity.to_dict() if t.prior_sensitivity is not None else None}
 
 
 def metric_document(m: MetricRecord) -> dict[str, Any]:

@@ -43,6 +43,23 @@ HDI_RTOL = 1e-3
 MAX_HDI_ROUNDS = 6
 
 
+#: distances (in θ) from an end of the family's θ support inside (0, 1) at which panels start: m(θ)
+#: may peak against that end, at any scale (the beta's second peak lies 1e-5 inside it)
+SUPPORT_STEPS = 10.0 ** -np.arange(1, 13)
+
+
+def support_breakpoints(lower: float, upper: float) -> np.ndarray:
+    """Panel edges at the ends of the θ support (:meth:`Family.theta_support`) and, for an end
+    inside (0, 1), approaching it geometrically (:data:`SUPPORT_STEPS`), so that a peak against it
+    is seen by some node; none for the whole of [0, 1]."""
+    out = []
+    if lower > 0.0:
+        out += [lower, *(lower + SUPPORT_STEPS[SUPPORT_STEPS < upper - lower])]
+    if upper < 1.0:
+        out += [upper, *(upper - SUPPORT_STEPS[SUPPORT_STEPS < upper - lower])]
+    return np.asarray(out, dtype=float)
+
+
 def family_kinks(family: Family, y: np.ndarray, constants: dict, parameterisation: Parameterisation):
     """θ values where log m(θ) has a kink (:meth:`Family.kinks`, e.g. the data points of the Laplace
     families), or None where m(θ) is smooth."""
@@ -151,7 +168,9 @@ class DatasetEvidence:
             nuisance = NuisanceIntegral(self.model)
             self.mode, self.scale = mode_and_scale(nuisance)
             kinks = family_kinks(self.family, self.y, self.model.constants, self.parameterisation)
-            self._panels = ThetaPanels(nuisance, seed_breakpoints(self.mode, self.scale), kinks)
+            support = self.family.theta_support(self.y, self.model.constants, self.parameterisation)
+            edges = np.concatenate([seed_breakpoints(self.mode, self.scale), support_breakpoints(*support)])
+            self._panels = ThetaPanels(nuisance, edges, kinks)
         return self._panels
 
     def integral(self, a: float, b: float) -> LogIntegral:

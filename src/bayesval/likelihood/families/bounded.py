@@ -3,6 +3,7 @@ relative differences d (§4.2), and the von Mises on [−π, π] (thesis §5.3.1
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -53,6 +54,17 @@ class Beta(ScipyFamily):
     def _to_native(self, xp, theta, nuisance, constants, parameterisation):
         kappa = theta * (1.0 - theta) / constants["sigma"] ** 2 - 1.0
         return {"a": theta * kappa, "b": (1.0 - theta) * kappa}
+
+    def theta_support(self, y, constants=None, parameterisation="location"):
+        """μ with μ(1 − μ) > σ²: between the roots (1 ± √(1 − 4σ²))/2. As μ nears the upper root,
+        κ → 0 and the beta turns U-shaped with a spike at 0, where small data have a large density:
+        m(μ) has a second peak there (for the demo's semitrailer lateral acceleration, σ = 0.0032:
+        at μ = 1 − 1.02e-5 it is 68 000 nats above m at ε = 0.06, and it decides the H1 evidence)."""
+        sigma = (constants or self.constants(np.asarray(y, dtype=float)))["sigma"]
+        if not 0.0 < sigma < 0.5:
+            return (0.0, 1.0)
+        root = math.sqrt(1.0 - 4.0 * sigma**2)
+        return (0.5 * (1.0 - root), 0.5 * (1.0 + root))
 
     def _prepare(self, y, constants):
         return {"n": y.size, "log_y": float(np.sum(np.log(y))), "log_1my": float(np.sum(np.log1p(-y)))}
