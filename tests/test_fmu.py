@@ -78,3 +78,98 @@ def test_simulate_fmu_outside_bayesval_reproduces_bayesval_simulate(reference_fm
         assert _max_relative(res[name], run[name].values[0]) < 1e-6, name
     assert _max_relative(res["ay1"], run["ay1"].values[0]) < 1e-5
     assert res["m_add1"][0] == pytest.approx(float(run["m_add1"].values[0]), rel=1e-9)
+
+
+# ------------------------------------------------------------------------------ [reference] model = "fmu"
+def _default_study_text() -> str:
+    import importlib.resources
+
+    return importlib.resources.files("bayesval").joinpath("studies", "thesis_90deg_turn.toml").read_text()
+
+
+def _fmu_study(folder: Path, reference: str, extra: str = ""):
+    """The default study with ``reference`` as its ``[reference]`` table, loaded from ``folder``."""
+    from bayesval.campaign.config import loads_study
+
+    text = _default_study_text().replace('[reference]\nmodel = "builtin"\n\n[reference.params]\n',
+                                         reference)
+    assert reference in text
+    return loads_study(text + extra, source="fmu_study.toml", base_dir=folder)
+
+
+MINIMAL = '[reference]\nmodel = "fmu"\npath = "truck_reference.fmu"\n'
+
+
+def test_fmu_campaign_gives_the_built_in_reference_numbers(reference_fmu):
+    """Same seed, samples and step: x_I of the FMU to 1e-6 relative, so d to 1e-6 (absolute; d is a
+    relative difference, so this is its error relative to x_I)."""
+    from bayesval.campaign.config import loads_study
+    from bayesval.campaign.runner import run_chunk
+
+    builtin = loads_study(_default_study_text(), source="builtin.toml")
+    fmu = _fmu_study(reference_fmu.parent, MINIMAL)
+    a, b = run_chunk(builtin, 0, 4).results, run_chunk(fmu, 0, 4).results
+    assert not b.failed_reference.values.any()
+    assert np.max(np.abs(b.x_I.values - a.x_I.values) / np.abs(a.x_I.values)) < 1e-6
+    assert np.max(np.abs(b.d.values - a.d.values)) < 1e-6
+    assert np.allclose(b.m_add1.values, a.m_add1.values, rtol=1e-12)
+
+
+def test_fmu_sample_that_fails_is_flagged_with_the_fmu_log_and_the_others_complete(reference_fmu):
+    """An uncertain roll limit mapped onto the FMU: the samples drawn below the roll the turn reaches
+    roll over inside the FMU (fmi2Error), flagged with the FMU's message; the others complete."""
+    from bayesval.campaign.runner import run_chunk
+
+    mapped = MINIMAL + '\n[reference.parameters.roll_limit]\nname = "roll_limit"\n'
+    drawn = '\n[uncertain.roll_limit]\ndistribution = "uniform"\nloc = 0.0005\nscale = 0.02\n'
+    study = _fmu_study(reference_fmu.parent, mapped, extra=drawn)
+    res = run_chunk(study, 0, 6).results
+    failed = res.failed_reference.values
+    reasons = res.failure_reason_reference.values
+    assert failed.any() and not failed.all()
+    for ok, why in zip(failed, reasons, strict=True):
+        assert ("rolled over" in why) == ok
+    assert np.isnan(res.x_I.values[failed]).all() and np.isfinite(res.x_I.values[~failed]).all()
+
+
+@pytest.mark.parametrize(("reference", "field", "words"), [
+    (MINIMAL + '\n[reference.outputs.yaw_rate1]\nname = "r1"\n', "reference.outputs.yaw_rate1",
+     ["the FMU has no variable 'r1'", "its outputs:", "yaw_rate2"]),
+    (MINIMAL + '\n[reference.parameters.payload_fraction]\nname = "yaw_rate1"\n',
+     "reference.parameters.payload_fraction.name",
+     ["'yaw_rate1' has causality 'output', needs 'parameter'", "its parameters:", "payload_fraction"]),
+    (MINIMAL + '\n[reference.outputs.ay1]\nunit = "kg"\n', "reference.outputs.ay1.unit",
+     ["FMU variable 'ay1'", "'kg' cannot convert to 'm/s^2'"]),
+    (MINIMAL + '\n[reference.inputs.steer]\nname = "vx1"\n', "reference.inputs.steer",
+     ["'vx1' has causality 'output', needs 'input'"]),
+    ('[reference]\nmodel = "fmu"\npath = "missing.fmu"\n', "reference.path", ["does not exist"]),
+])
+def test_model_description_errors_name_the_study_field_and_the_fmu_variable(reference_fmu, reference, field,
+                                                                           words):
+    from bayesval.campaign.config import StudyConfigError
+
+    with pytest.raises(StudyConfigError) as info:
+        _fmu_study(reference_fmu.parent, reference)
+    assert info.value.field == field
+    for w in words:
+        assert w in str(info.value), (w, str(info.value))
+
+
+def test_fmu_maps_convert_units_and_apply_the_affine_parameter_map(reference_fmu):
+    """Output units declared in the study convert with pint; the affine parameter map
+    (payload_mass = 24000 · p here as payload_fraction = 0.5 · q) reaches the FMU."""
+    from bayesval.campaign.fmu import conversion
+    from bayesval.campaign.plugins import make_reference
+
+    assert conversion("deg/s", "rad/s") == pytest.approx((np.pi / 180, 0.0))
+    assert conversion("km/h", "m/s") == pytest.approx((1 / 3.6, 0.0))
+    study = _fmu_study(reference_fmu.parent,
+                       MINIMAL + '\n[reference.parameters.payload_fraction]\nscale = 0.5\n')
+    ref = make_reference(study)
+    from bayesval.manoeuvres import NinetyDegreeTurn
+    from bayesval.vehicles.reference import ReferenceModel
+
+    man = NinetyDegreeTurn(duration=3.0, t1=2.5, t2=2.7, t3=2.9)
+    run = ref.simulate({"payload_fraction": np.array([0.8])}, man, 0.01)
+    built = ReferenceModel().simulate({"payload_fraction": np.array([0.4])}, man, 0.01)
+    assert float(run.m_add2.values[0]) == pytest.approx(float(built.m_add2.values[0]), rel=1e-12)

@@ -36,6 +36,9 @@ DEFAULT_STUDY = "thesis_90deg_turn.toml"
 #: name of the built-in open reference model in ``[reference] model``.
 BUILTIN_REFERENCE = "builtin"
 
+#: ``[reference] model`` of a reference given as a Functional Mock-up Unit (:mod:`bayesval.campaign.fmu`).
+FMU_REFERENCE = "fmu"
+
 #: most Monte Carlo samples of a study (the thesis uses 1000; the campaign plans all of them at once)
 MAX_SAMPLES = 10_000_000
 
@@ -120,6 +123,23 @@ class AnalysisSpec(_Strict):
     top_families: int = 5
 
 
+class FmuParameterSpec(_Strict):
+    """``[reference.parameters] NAME = { name = "payload_mass", scale = 24000.0, offset = 0.0 }``: the
+    FMU start value of an uncertain parameter, ``scale · value + offset`` (default: same name, 1, 0)."""
+
+    name: str | None = None
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+class FmuVariableSpec(_Strict):
+    """``{ name = "...", unit = "..." }``: the FMU variable of a bayesval input or output and its unit
+    (default: the bayesval name, the unit the FMU declares, else bayesval's SI unit)."""
+
+    name: str | None = None
+    unit: str | None = None
+
+
 class ReferenceSpec(_Strict):
     """``model = "builtin"`` (the open reference model) or ``"package.module:Class"`` /
     ``"path/to/file.py:Class"`` (a user class, resolved relative to the study file); ``params`` are
@@ -127,12 +147,22 @@ class ReferenceSpec(_Strict):
 
     model: str = BUILTIN_REFERENCE
     params: dict[str, float | int | bool | str] = Field(default_factory=dict)
+    # model = "fmu" (docs/references.md): the FMU file (relative to the study file), the maps from
+    # uncertain parameters to start values, from bayesval's drive inputs (steer, vx_target) and
+    # variables to FMU variables, and the communication step [s] (default: the study's dt);
+    # ``params`` are then fixed start values of FMU parameters by FMU name
+    path: str | None = None
+    parameters: dict[str, FmuParameterSpec] = Field(default_factory=dict)
+    inputs: dict[Literal["steer", "vx_target"], FmuVariableSpec] = Field(default_factory=dict)
+    outputs: dict[str, FmuVariableSpec] = Field(default_factory=dict)
+    step: float | None = Field(default=None, gt=0)
 
     @field_validator("model")
     @classmethod
     def _shape(cls, spec: str) -> str:
-        if spec != BUILTIN_REFERENCE and not re.fullmatch(r".+:[A-Za-z_][A-Za-z0-9_]*", spec):
-            raise ValueError(f"expected {BUILTIN_REFERENCE!r} or 'module:Class'")
+        if spec not in (BUILTIN_REFERENCE, FMU_REFERENCE) and not re.fullmatch(r".+:[A-Za-z_][A-Za-z0-9_]*",
+                                                                              spec):
+            raise ValueError(f"expected {BUILTIN_REFERENCE!r}, {FMU_REFERENCE!r} or 'module:Class'")
         return spec
 
 
@@ -302,6 +332,10 @@ class Study:
                         ("timeseries", "samples", i), k, f"sample index outside 0..{s.samples - 1}"
                     )
         self._check_metrics()
+        if s.reference.model == FMU_REFERENCE:   # the FMU's model description against the maps
+            from bayesval.campaign.fmu import fmu_setup
+
+            fmu_setup(self)
 
     def _check_metrics(self) -> None:
         try:
@@ -395,6 +429,10 @@ class Study:
                 "calibration": True,
                 "metrics": {"__all__": {"functional"}}}
         payload = self.spec.model_dump_json(exclude=skip)
+        if self.spec.reference.model == FMU_REFERENCE:   # another FMU at the same path: other numbers
+            from bayesval.campaign.fmu import fmu_digest
+
+            payload += fmu_digest(self)
         return hashlib.sha256((payload + code_fingerprint()).encode()).hexdigest()
 
     def __repr__(self) -> str:
@@ -403,7 +441,7 @@ class Study:
 
 #: packages and modules whose source determines a campaign's numbers
 _NUMBER_SOURCES = ("vehicles", "manoeuvres.py", "metrics.py", "campaign/runner.py", "campaign/sampling.py",
-                   "campaign/differences.py")
+                   "campaign/differences.py", "campaign/fmu.py")
 
 
 @functools.cache
