@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint install clean
+.PHONY: demo test bench lint install clean fmu-example
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,6 +22,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/run.py
+
+# the open reference as an FMU next to the example study that uses it (not committed: a build product)
+fmu-example: $(STAMP)
+	$(BIN)/bayesval export-fmu --model reference --out examples/truck_reference.fmu
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench examples scripts

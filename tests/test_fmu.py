@@ -173,3 +173,18 @@ def test_fmu_maps_convert_units_and_apply_the_affine_parameter_map(reference_fmu
     run = ref.simulate({"payload_fraction": np.array([0.8])}, man, 0.01)
     built = ReferenceModel().simulate({"payload_fraction": np.array([0.4])}, man, 0.01)
     assert float(run.m_add2.values[0]) == pytest.approx(float(built.m_add2.values[0]), rel=1e-12)
+
+
+def test_example_fmu_study_loads_and_needs_only_model_and_path(reference_fmu):
+    """examples/fmu_reference_study.toml next to the built FMU; its maps are the defaults spelled out."""
+    import shutil
+
+    from bayesval.campaign.config import load_study
+    from bayesval.campaign.fmu import fmu_setup
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "fmu_reference_study.toml"
+    copy = reference_fmu.parent / example.name
+    shutil.copy(example, copy)
+    spelled = fmu_setup(load_study(copy))
+    minimal = fmu_setup(_fmu_study(reference_fmu.parent, MINIMAL))
+    assert spelled == minimal
