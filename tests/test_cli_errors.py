@@ -71,6 +71,11 @@ BAD_VALUES = {
         (["--out", "{plain}/demo"], ["--out", "plain.txt"]),
         (["--out", "{tmp}/demo", "-j", "-1"], ["workers", "-1", "--analysis-workers"]),
     ],
+    "export-fmu": [
+        (["--model", "abstract", "--out", "{tmp}/a.fmu"], ["--model", "abstract", "reference"]),
+        (["--out", "{tmp}/truck.zip"], ["--out", "truck.zip", ".fmu"]),
+        (["--out", "{missing}/truck.fmu"], ["--out", "no-such-folder", "does not exist"]),
+    ],
     "fit": [
         (["{data}", "--rank", "r2"], ["--rank", "r2"]),
         (["{data}", "--json", "{missing}/rank.json"], ["--json", "no-such-folder", "does not exist"]),
@@ -180,7 +185,7 @@ def test_the_same_option_has_the_same_flags_on_every_command():
               "--analysis-workers": "-j"}
     for long, short in shorts.items():
         assert all(short in v for v in seen[long].values()), long
-    assert set(seen["--out"]) == {"calibrate", "campaign", "demo", "run", "simulate"}
+    assert set(seen["--out"]) == {"calibrate", "campaign", "demo", "export-fmu", "run", "simulate"}
     assert set(seen["--mc-method"]) == {"run", "test"}
     assert set(seen["--column"]) == {"fit", "test"}
     assert set(seen["--json"]) == {"fit", "metrics", "test"}
