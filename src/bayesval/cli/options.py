@@ -142,8 +142,8 @@ StudyFamily = Annotated[str | None, typer.Option(
     "--family",
     help="What the functional's decision rests on: none (family-free, the default), auto (averaged over the "
     "best-ranked families), selected (the chosen family) or a family name.")]
-PriorSensitivity = Annotated[bool | None, typer.Option(
-    "--prior-sensitivity/--no-prior-sensitivity",
+PriorSensitivity = Annotated[bool, typer.Option(
+    "--prior-sensitivity",
     help="Also give the thesis's log10 B01, κ and decision under other priors of θ (U(0, 0.5), Beta(1, 5), "
     "half-normal) and 10× wider and narrower nuisance priors, flagging a decision that flips.")]
 Thesis = Annotated[bool, typer.Option(

@@ -83,7 +83,7 @@ def run(
     family: StudyFamily = None,
     priors: Priors = None,
     thesis: Thesis = False,
-    prior_sensitivity: PriorSensitivity = None,
+    prior_sensitivity: PriorSensitivity = False,
     analysis_workers: AnalysisWorkers = None,
     progress: ShowProgress = True,
 ) -> None:
@@ -94,6 +94,6 @@ def run(
     options = analysis_options(loaded, thesis=thesis, exclude_biased=not include_biased,
                                mc_method=mc_method, draws=draws, tune=tune, select=select,
                                functional=functional, coverage=coverage, family=family, priors=priors,
-                               prior_sensitivity=prior_sensitivity)
+                               prior_sensitivity=prior_sensitivity or None)   # else the study file's
     run_and_print(loaded, out, options=options, progress=progress, samples=samples, workers=workers,
                   scheduler=scheduler, resume=resume, analysis_workers=analysis_workers)

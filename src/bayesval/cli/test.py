@@ -21,7 +21,16 @@ import typer
 from rich.markup import escape
 
 from bayesval.cli._app import command, stdout_console
-from bayesval.cli.options import Column, McMethod, Priors, Seed, check_mc_method, checked_by, json_file
+from bayesval.cli.options import (
+    Column,
+    McMethod,
+    Priors,
+    PriorSensitivity,
+    Seed,
+    check_mc_method,
+    checked_by,
+    json_file,
+)
 from bayesval.errors import ParameterError
 
 SOURCE = "command line"
@@ -245,9 +254,7 @@ def test(
         "--method", hidden=True, callback=checked_by(check_mc_method), help="Old name of --mc-method."
     )] = None,
     prior_h0: Annotated[float, typer.Option("--prior-h0", help="Prior probability of H0.")] = 0.5,
-    sensitivity: Annotated[bool, typer.Option(
-        "--prior-sensitivity", help="The thesis's log10 B01, κ and decision also under other priors of θ "
-        "and of the nuisance parameters (JSON: prior_sensitivity).")] = False,
+    sensitivity: PriorSensitivity = False,
     threshold: Annotated[float, typer.Option("--threshold", help="κ needed for 'valid' (§4.5).")] = 0.9,
     seed: Seed = None,
     json_out: Annotated[Path | None, json_file("Write the results as JSON here.")] = None,
