@@ -32,6 +32,9 @@ from bayesval.vehicles.params import AbstractParams
 
 #: the study shipped with the package and used when no file is given (§5.2: the 90° turn, TC1–TC3).
 DEFAULT_STUDY = "thesis_90deg_turn.toml"
+#: the packaged study of ``bayesval demo``: the same turn, its abstract model calibrated first (TC1), with
+#: Table 5.2's relations to the calibrated model (TC2, TC3) and the literal Table 5.1 values beside them.
+CALIBRATED_STUDY = "calibrated_90deg_turn.toml"
 
 #: name of the built-in open reference model in ``[reference] model``.
 BUILTIN_REFERENCE = "builtin"
@@ -424,8 +427,7 @@ def code_fingerprint() -> str:
 def load_study(path: str | Path | None = None) -> Study:
     """Load and validate a study TOML file; ``None`` loads the packaged thesis study (§5.2)."""
     if path is None:
-        res = importlib.resources.files("bayesval").joinpath("studies", DEFAULT_STUDY)
-        return loads_study(res.read_text(encoding="utf-8"), source=f"bayesval/studies/{DEFAULT_STUDY}")
+        return packaged_study(DEFAULT_STUDY)
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -434,6 +436,12 @@ def load_study(path: str | Path | None = None) -> Study:
             "study", str(path), f"cannot read study file: {exc.strerror}", str(path)
         ) from None
     return loads_study(text, source=str(path), base_dir=p.resolve().parent)
+
+
+def packaged_study(filename: str) -> Study:
+    """A study shipped in ``bayesval/studies`` (:data:`DEFAULT_STUDY`, :data:`CALIBRATED_STUDY`)."""
+    res = importlib.resources.files("bayesval").joinpath("studies", filename)
+    return loads_study(res.read_text(encoding="utf-8"), source=f"bayesval/studies/{filename}")
 
 
 def loads_study(text: str, source: str = "<study>", base_dir: Path | None = None) -> Study:

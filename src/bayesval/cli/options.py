@@ -145,6 +145,9 @@ StudyFamily = Annotated[str | None, typer.Option(
 Thesis = Annotated[bool, typer.Option(
     "--thesis", help="Decide by the thesis's test on θ_l with its priors and its SSE selection; the "
     "functional stands beside it.")]
+DemoThesis = Annotated[bool, typer.Option(
+    "--thesis", help="The thesis's own study instead (Table 5.1 values, Table 5.2 test cases, no "
+    "calibration), decided by the thesis's test on θ_l with its priors and its SSE selection.")]
 
 
 def analysis_options(study, *, thesis: bool = False, **given):

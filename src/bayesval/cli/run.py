@@ -41,7 +41,7 @@ def print_results(result, console) -> None:
     for line in summary.footer or []:
         console.print(line, markup=False, highlight=False)
     wall = result.timings
-    shown = [k for k in ("campaign", "analysis", "report", "total") if k in wall]
+    shown = [k for k in ("calibration", "campaign", "analysis", "report", "total") if k in wall]
     stages = ", ".join(f"{k} {wall[k]:.1f} s" for k in shown)
     console.print(f"[dim]wall time: {stages}[/]")
     if result.report_path:
@@ -49,11 +49,13 @@ def print_results(result, console) -> None:
         console.print(f"Results: {Path(result.results_path).resolve()}", markup=False, highlight=False)
 
 
-def run_and_print(study, out: Path, *, options, progress: bool, **run_kwargs) -> None:
-    """:func:`bayesval.study.run_study` with progress bars on stderr, then :func:`print_results`."""
+def run_and_print(study, out: Path, *, options, progress: bool, started: float | None = None,
+                  **run_kwargs) -> None:
+    """:func:`bayesval.study.run_study` with progress bars on stderr, then :func:`print_results`
+    (``started``: the ``time.perf_counter()`` the command began at, if earlier work counts)."""
     from bayesval.study import run_study
 
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if started is None else started
     with reporting(progress, warnings=True) as bars:
         result = run_study(study, out, options=options, progress=bars, **run_kwargs)
     console = stdout_console(140)

@@ -469,6 +469,47 @@ def _responses_figure(reference, abstract, title: str) -> Figure:
     return g.fig
 
 
+def calibration_fits(fits: Sequence[Any]) -> bytes:
+    """The calibration's fit (beyond the thesis; ``docs/calibration.md``): per calibration manoeuvre
+    (column) and compared channel (row) the reference (solid), the calibrated abstract model (dashed)
+    and the model before calibration (dotted), one colour per point of the uncertain parameters.
+
+    Each fit has ``label``, ``t`` (time,) [s], ``channels``, ``units``, ``points`` (names) and
+    ``reference``, ``calibrated``, ``start`` (channel, point, time) — a
+    :class:`bayesval.study.records.CalibrationFit`."""
+    return _png(_calibration_figure(fits))
+
+
+@_styled
+def _calibration_figure(fits: Sequence[Any]) -> Figure:
+    channels = list(fits[0].channels) if fits else []
+    units = dict(zip(channels, fits[0].units, strict=True)) if fits else {}
+    titles = [f"{f.label}: {c}" for c in channels for f in fits]
+    points = list(fits[0].points) if fits else []
+    key = [f"reference, {p}" for p in points] + ["calibrated (dashed)", "before calibration (dotted)"]
+    g = _grid(titles or ["no calibration fit"], cell=(4.0, 2.2), ncols=max(len(fits), 1), key=key,
+              xlabel="time [s]")
+    handles: dict[str, Any] = {}
+    for i, ax in enumerate(g.axes):
+        if not fits:
+            _no_data(ax, "no fit stored")
+            continue
+        c, j = divmod(i, len(fits))
+        f = fits[j]
+        for k, name in enumerate(points):
+            colour = f"C{k}"
+            handles[f"reference, {name}"] = ax.plot(f.t, f.reference[c, k], color=colour, lw=1.4)[0]
+            ax.plot(f.t, f.calibrated[c, k], color=colour, lw=1.0, ls="--")
+            ax.plot(f.t, f.start[c, k], color=colour, lw=0.8, ls=":")
+        ax.set_ylabel(f"{channels[c]} [{units.get(channels[c], '')}]")
+        ax.yaxis.set_major_formatter(ticker.ScalarFormatter())
+    handles["calibrated (dashed)"] = Line2D([], [], color="0.3", lw=1.0, ls="--")
+    handles["before calibration (dotted)"] = Line2D([], [], color="0.3", lw=0.8, ls=":")
+    if fits:
+        g.key(handles)
+    return g.fig
+
+
 # ----- per test case ------------------------------------------------------------------------
 def d_histograms(items: Sequence[dict[str, Any]]) -> bytes:
     """Fig. 5.6: histogram (density) of d per metric with the chosen likelihood's fitted pdf.

@@ -124,6 +124,8 @@ def _submit_figures(executor: Executor, result: StudyResult, runs: dict[str, Any
             jobs[("test_case", name, grid)] = job
     if result.samples:
         jobs["inputs"] = (figures.uncertain_histograms, (result.samples,))
+    if result.calibration is not None and result.calibration.fits:
+        jobs["calibration"] = (figures.calibration_fits, (list(result.calibration.fits),))
     if "reference" in runs:
         nom_txt = ", ".join(f"{k} = {v:g}" for k, v in result.info.nominal.items())
         nom_txt = nom_txt or "uncertain parameters at their medians"
@@ -176,6 +178,27 @@ def _method_line(result: StudyResult) -> str:
             + select + f"priors: {opts.get('priors')}.")
 
 
+def _calibration_html(result: StudyResult, figs: dict[Any, Future]) -> str:
+    """The calibration the abstract model's parameters come from: posterior, convergence, fit."""
+    cal = result.calibration
+    files = f" (its own files: {cal.output}/calibration.json, calibration.html)." if cal.output else "."
+    out = ["<h2>Calibration of the abstract model (beyond the thesis; §6.3)</h2>",
+           _p("The [vehicle] values above are the posterior means of a Bayesian calibration against the "
+              "reference on calibration manoeuvres, not on the validated manoeuvre" + files)]
+    if not cal.converged:
+        out.append(_warn(["the calibration did NOT converge: its posterior means are not a calibrated "
+                          "model"]))
+    out.extend(_p(line) for line in tables.calibration_facts(result))
+    out.append(tables.to_html(tables.calibration_table(result)))
+    if cal.not_identifiable:
+        out.append(_warn([f"not identifiable from these manoeuvres: {', '.join(cal.not_identifiable)}"]))
+    out.append(_warn(list(cal.warnings)))
+    if "calibration" in figs:
+        out.append("<h3>Fit against the reference on the calibration manoeuvres</h3>")
+        out.append(_img(figs["calibration"].result(), "calibration fit against the reference"))
+    return "".join(out)
+
+
 def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: str | None = None,
            timings: dict[str, float] | None = None, executor: Executor | None = None) -> str:
     """The report page of ``result`` as a string. ``runs``: the nominal-run time series
@@ -215,6 +238,9 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
     if "inputs" in figs:
         parts.append("<h3>Sampled uncertain parameters (Fig. 5.2)</h3>")
         parts.append(_img(figs["inputs"].result(), "histogram of the sampled uncertain parameters"))
+
+    if result.calibration is not None:
+        parts.append(_calibration_html(result, figs))
 
     # nominal-run responses
     parts.append("<h2>Vehicle responses of the nominal run (Figs. 5.3–5.5, B.1–B.3)</h2>")

@@ -73,7 +73,8 @@ def test_cases_table(result: StudyResult) -> Table:
     """Table 5.2: the test cases as overrides of the calibrated abstract parameters."""
     rows = []
     for name, tc in result.test_cases.items():
-        text = ", ".join(f"{k} = {fmt(v, 6)}" for k, v in tc.overrides.items()) or "calibrated (no override)"
+        text = (", ".join(f"{k} = {fmt(v, 6)}" for k, v in tc.overrides.items())
+                or "the [vehicle] values (no change)")
         rows.append([name, tc.description, text])
     return Table("Test cases (Table 5.2)", ["Test case", "Description", "Abstract-model overrides"], rows)
 
@@ -334,6 +335,41 @@ def run_tables(result: StudyResult) -> list[Table]:
         Table("Versions", ["Package", "Version"], [[k, v] for k, v in result.metadata["versions"].items()]),
         Table("Analysis options", ["Option", "Value"], [[k, fmt(v)] for k, v in result.options.items()]),
     ]
+
+
+# ----- calibration --------------------------------------------------------------------------------
+def calibration_table(result: StudyResult) -> Table:
+    """The calibration's posterior per estimated quantity (a tied group once): the value before, the
+    posterior mean, sd, 95 % HDI, R-hat, bulk ESS and whether the manoeuvres identify it (why not)."""
+    cal = result.calibration
+    rows, notes = [], {}
+    for i, (label, p) in enumerate((cal.estimated() if cal else {}).items()):
+        hdi = p.get("hdi") or [None, None]
+        units = f" [{p['units']}]" if p.get("units") else ""
+        rows.append([label + units, fmt(p.get("start")), fmt(p.get("mean")), fmt(p.get("sd"), 3),
+                     f"[{fmt(hdi[0])}, {fmt(hdi[1])}]", fmt(p.get("rhat")), fmt(p.get("ess_bulk"), 3),
+                     yes_no(bool(p.get("identifiable")))])
+        why = p.get("not_identifiable_because") or []
+        if why:
+            notes[i] = [f"{label} not identifiable: " + "; ".join(why)]
+    columns = ["Parameter", "Before", "Mean", "sd", "95 % HDI", "R-hat", "ESS bulk", "Identifiable"]
+    return Table("Calibrated parameters: posterior mean, sd and 95 % HDI", columns, rows, notes)
+
+
+def calibration_facts(result: StudyResult) -> list[str]:
+    """Convergence, sampler, draws and wall time of the calibration, one sentence each."""
+    cal = result.calibration
+    if cal is None:
+        return []
+    d = cal.diagnostics
+    status = "converged" if cal.converged else "NOT converged"
+    return [f"Sampler {status}: R-hat max {fmt(d.get('rhat_max'))} (limit {fmt(d.get('rhat_limit'))}), "
+            f"bulk ESS min {fmt(d.get('ess_bulk_min'), 3)}; {d.get('walkers')} walkers × {d.get('steps')} "
+            f"steps after {d.get('burn_in_steps')} burn-in steps, acceptance "
+            f"{fmt(d.get('acceptance_mean'), 2)}.",
+            f"{d.get('sampler', '')}.",
+            f"Wall time of the calibration {cal.seconds:.1f} s ({d.get('parameter_sets_evaluated')} "
+            f"parameter sets, {d.get('model_runs_per_parameter_set')} abstract-model runs each)."]
 
 
 # ----- renderers ----------------------------------------------------------------------------

@@ -36,7 +36,7 @@ class StudyInfo:
     name: str
     seed: int | None
     samples: int | None
-    test_cases: dict[str, dict[str, float]]          # name -> abstract-parameter overrides
+    test_cases: dict[str, dict[str, float]]          # name -> changed abstract parameters (absolute values)
     test_case_descriptions: dict[str, str]
     metrics: dict[str, float]                        # stable metric key -> ε (fraction)
     metric_labels: dict[str, str]
@@ -60,7 +60,8 @@ class StudyInfo:
             name=spec.name,
             seed=int(spec.seed),
             samples=int(spec.samples),
-            test_cases={tc.name: dict(tc.overrides) for tc in spec.test_cases},
+            test_cases={tc.name: {**{k: params[k] * f for k, f in tc.factors.items()}, **tc.overrides}
+                        for tc in spec.test_cases},
             test_case_descriptions={tc.name: tc.description for tc in spec.test_cases},
             metrics=dict(study.epsilon),
             metric_labels={k: LABELS.get(k, k) for k in spec.metrics},
@@ -290,6 +291,71 @@ class MetricRecord:
         return list(dict.fromkeys(ordered))
 
 
+# ----- the calibration the study's abstract model came from ---------------------------------------
+@dataclass(frozen=True)
+class CalibrationFit:
+    """One calibration manoeuvre's time series (``docs/calibration.md``): ``reference``, ``calibrated``
+    (the abstract model at the posterior means) and ``start`` (at the ``[vehicle]`` values before
+    calibration), each (channel, point, time) on the grid ``t`` [s]; ``points`` names each point (e.g.
+    "payload_fraction 0.5")."""
+
+    label: str
+    t: np.ndarray
+    channels: tuple[str, ...]
+    units: tuple[str, ...]
+    points: tuple[str, ...]
+    reference: np.ndarray
+    calibrated: np.ndarray
+    start: np.ndarray
+
+
+@dataclass(frozen=True)
+class CalibrationRecord:
+    """The Bayesian calibration that gave the study's ``[vehicle]`` values: ``parameters`` per
+    abstract-model parameter as in ``calibration.json`` (mean, sd, hdi, identifiable, rhat, ess_bulk,
+    estimated_as, ...), its ``diagnostics``, wall time ``seconds``, ``converged``, its ``warnings``, the
+    fits for the report and ``output``, the folder of its own files relative to the study's output."""
+
+    parameters: dict[str, dict[str, Any]]
+    diagnostics: dict[str, Any]
+    seconds: float
+    converged: bool
+    warnings: tuple[str, ...] = ()
+    not_identifiable: tuple[str, ...] = ()
+    fits: tuple[CalibrationFit, ...] = ()
+    output: str | None = None
+
+    @classmethod
+    def of(cls, result: Any, output: str | None = None) -> CalibrationRecord:
+        """The record of a :class:`bayesval.calibration.CalibrationResult`."""
+        doc = result.to_dict()
+        points = result.data.points
+        n = len(next(iter(points.values()))) if points else 1
+        names = tuple(", ".join(f"{k} {float(v[i]):.3g}" for k, v in points.items()) for i in range(n))
+        channels = tuple(result.data.channels)
+        units = tuple(result.noise[c].units if c in result.noise else "" for c in channels)
+        fits = tuple(CalibrationFit(f.label, np.asarray(f.t), channels, units, names, np.asarray(f.reference),
+                                    np.asarray(f.calibrated), np.asarray(f.start)) for f in result.fit_series)
+        return cls(parameters=doc["parameters"], diagnostics=doc["diagnostics"],
+                   seconds=float(doc["seconds"]),
+                   converged=bool(doc["converged"]), warnings=tuple(doc["warnings"]),
+                   not_identifiable=tuple(doc["not_identifiable"]), fits=fits, output=output)
+
+    def estimated(self) -> dict[str, dict[str, Any]]:
+        """One entry per estimated quantity (a tied group once, under its label ``A=B=C``)."""
+        out: dict[str, dict[str, Any]] = {}
+        for name, p in self.parameters.items():
+            out.setdefault(p.get("estimated_as", name), p)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``calibration`` section of ``results.json`` (the keys of ``calibration.json``)."""
+        return jsonable({"parameters": self.parameters, "diagnostics": self.diagnostics,
+                         "seconds": self.seconds,
+                         "converged": self.converged, "warnings": list(self.warnings),
+                         "not_identifiable": list(self.not_identifiable), "output": self.output})
+
+
 # ----- test cases and the study --------------------------------------------------------------------
 @dataclass
 class TestCaseRecord:
@@ -350,6 +416,8 @@ class StudyResult:
     #: reference runs outside the model's validity envelope, per condition, and what d does with them
     outside_validity: dict[str, int] | None = None
     outside_validity_handling: str = "exclude"
+    #: the calibration the abstract model's ``[vehicle]`` values come from (None: not calibrated here)
+    calibration: CalibrationRecord | None = None
     out_dir: Path | None = None
     results_path: Path | None = None
     report_path: Path | None = None

@@ -122,7 +122,10 @@ def document(result: StudyResult) -> dict[str, Any]:
         "run": {**result.metadata, "options": result.options, "wall_seconds": dict(result.timings)},
         "campaign": {"outside_validity": result.outside_validity,
                      "outside_validity_handling": result.outside_validity_handling},
-        "outputs": {"campaign": "campaign", "report": "report.html", "results": "results.json"},
+        "calibration": result.calibration.to_dict() if result.calibration is not None else None,
+        "outputs": {"campaign": "campaign", "report": "report.html", "results": "results.json",
+                    **({"calibration": result.calibration.output}
+                       if result.calibration is not None and result.calibration.output else {})},
         "test_cases": {
             name: {
                 "description": tc.description,

@@ -24,7 +24,7 @@ from bayesval.parallel import local_pool, resolve_workers
 from bayesval.progress import NullProgress, Progress
 from bayesval.study.analyse import analyse_campaign
 from bayesval.study.options import AnalysisOptions
-from bayesval.study.records import StudyInfo, StudyResult
+from bayesval.study.records import CalibrationRecord, StudyInfo, StudyResult
 from bayesval.study.results_json import write_results
 
 
@@ -85,6 +85,40 @@ def nominal_runs(study: Any, campaign_dir: Path, test_cases) -> dict[str, Any]:
         return {k: v.isel(sample=0) for k, v in res.timeseries.items()}
 
 
+#: folder of the calibration's own files inside the study's output folder
+CALIBRATION_DIR = "calibration"
+
+
+def calibrate_study(study: Any, out_dir: str | Path, *, progress: Progress | None = None) -> tuple[Any, Any]:
+    """Calibrate ``study``'s abstract model against its reference (its ``[calibration]`` table,
+    ``docs/calibration.md``) and write the calibration's files to ``out_dir/calibration``. Returns the
+    calibrated study (posterior means in ``[vehicle]``) and the :class:`CalibrationResult`, its
+    ``timings["stage"]`` the stage's wall time with the files.
+
+    A calibration whose sampler did not converge never becomes the study's model: its files are
+    written (without ``calibrated.toml``) and :class:`bayesval.calibration.CalibrationError` is raised."""
+    from bayesval.calibration import calibrate, write_calibration
+
+    progress = progress or NullProgress()
+    t = time.perf_counter()
+    result = calibrate(study, progress=progress)  # reports its own steps (reference, fit, draws)
+    folder = Path(out_dir) / CALIBRATION_DIR
+    t_files = time.perf_counter()
+    progress.start("calibration output", None)
+    write_calibration(result, folder)
+    progress.finish("calibration output", time.perf_counter() - t_files)
+    calibrated = result.calibrated_study() if result.converged else None
+    result.timings["stage"] = time.perf_counter() - t
+    if calibrated is None:
+        from bayesval.calibration import CalibrationError
+
+        raise CalibrationError(
+            f"the calibration of {study.name} did not converge (" + "; ".join(result.rhat_failures())
+            + f"): its posterior means are not a calibrated model, so nothing was validated; see "
+            f"{folder / 'calibration.html'} and tie or drop the parameters it names in [calibration] params")
+    return calibrated, result
+
+
 def run_study(
     study: Any = None,
     out_dir: str | Path = "bayesval-out",
@@ -97,6 +131,7 @@ def run_study(
     progress: Progress | None = None,
     report: bool = True,
     analysis_workers: int | None = None,
+    calibration: Any = None,
 ) -> StudyResult:
     """Run the whole study and write ``results.json``, the InferenceData files and ``report.html``.
 
@@ -116,6 +151,10 @@ def run_study(
     analysis_workers:
         Processes for the per-metric analyses and the report's figures (:mod:`bayesval.parallel`;
         ``None``: one per core, ``0``/``1``: in this process). The numbers do not depend on it.
+    calibration:
+        The :class:`bayesval.calibration.CalibrationResult` ``study`` was calibrated by
+        (:func:`calibrate_study`): recorded in ``results.json`` and the report, and its stage time
+        counted as ``calibration`` in the timings and the total.
     """
     from bayesval.campaign import load_study, run_campaign
 
@@ -127,6 +166,10 @@ def run_study(
     t_start = time.perf_counter()
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     timings: dict[str, float] = {}
+    record = None
+    if calibration is not None:
+        record = CalibrationRecord.of(calibration, output=CALIBRATION_DIR)
+        timings["calibration"] = float(calibration.timings.get("stage", calibration.seconds))
 
     t = time.perf_counter()
     if study is None or isinstance(study, str | Path):
@@ -156,6 +199,7 @@ def run_study(
             samples={n: np.asarray(campaign[n].values, dtype=float) for n in info.uncertain if n in campaign},
             outside_validity=outside_validity(campaign),
             outside_validity_handling=study.spec.differences.outside_validity,
+            calibration=record,
             out_dir=out,
             metadata={
                 "started": started,
@@ -172,7 +216,7 @@ def run_study(
         )
         if report:
             write_outputs(result, study, progress=progress, executor=pool)
-    result.timings["total"] = time.perf_counter() - t_start
+    result.timings["total"] = time.perf_counter() - t_start + timings.get("calibration", 0.0)
     if result.results_path is not None:  # rewrite with the final total
         write_results(result, result.results_path)
     return result
