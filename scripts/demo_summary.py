@@ -3,7 +3,9 @@
 Per test case and metric: the deciding functional's HDI, P(H0 | d), log10 B01 and both decisions;
 the thesis's location test (the chosen family, the HDI, P(θ ≤ ε | y) and the decision of parameter
 estimation, log10 B01 and the decision of model comparison); and the final decisions.
-``tests/data/demo_summary.json`` holds this summary of the default demo.
+``tests/data/demo_summary.json`` holds this summary of the packaged thesis study (``bayesval run`` of
+``bayesval/studies/thesis_90deg_turn.toml``, the default options; ``bayesval demo`` now calibrates first
+and validates another study).
 
     python scripts/demo_summary.py RESULTS.json [OUT.json]
 """

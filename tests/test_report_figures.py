@@ -138,6 +138,22 @@ def test_inputs_and_responses_are_pngs_of_their_layout_size():
     assert _decode(figures.vehicle_responses(ref, one, "t")).shape == img.shape
 
 
+def test_the_calibration_fit_is_one_panel_per_channel_and_manoeuvre_of_its_layout_size():
+    from bayesval.study.records import CalibrationFit
+
+    t = np.linspace(0.0, 6.0, 601)
+    series = np.stack([np.stack([np.tanh(t - 1) * (1 + 0.1 * k) for k in range(3)]) for _ in range(5)])
+    channels = ("yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation")
+    fits = [CalibrationFit(label, t, channels, ("rad/s", "rad/s", "m/s^2", "m/s^2", "rad"),
+                           ("payload_fraction 0", "payload_fraction 0.5", "payload_fraction 1"),
+                           series, 1.01 * series, 1.05 * series) for label in ("step-steer", "ramp-steer")]
+    img = _decode(figures.calibration_fits(fits))
+    assert img.shape[1] == int(2 * 4.0 * PX_PER_IN)                     # one column per manoeuvre
+    key_rows, rest = divmod(img.shape[0] - int(5 * 2.2 * PX_PER_IN), int(0.25 * PX_PER_IN))
+    assert rest == 0 and 1 <= key_rows <= 3 and (img < 200).any()      # five rows of channels and a key
+    assert _decode(figures.calibration_fits([])).shape[2] == 3
+
+
 def test_empty_item_list_still_gives_a_png():
     for fn, _, _, args in GRIDS.values():
         assert _decode(fn([], *args)).shape[2] == 3

@@ -1,7 +1,9 @@
-"""The statistics of the default study, pinned: the analysis of the default demo's 24 datasets of d
-(``tests/data/demo_d.npz``) gives the deciding functional's HDIs, P(H0 | d), log10 B01 and decisions, the
+"""The statistics of the default study, pinned: the analysis of the packaged thesis study's 24 datasets of
+d (``tests/data/demo_d.npz``; ``load_study()``, Table 5.1/5.2, uncalibrated: ``bayesval run`` of
+``bayesval/studies/thesis_90deg_turn.toml``, which is the calibrated demo's thesis-table-5.1 case too)
+gives the deciding functional's HDIs, P(H0 | d), log10 B01 and decisions, the
 thesis's families, HDIs, P(θ ≤ ε | d), log10 B01 and decisions, and the final decisions stored in
-``tests/data/demo_summary.json`` (written from a demo run by ``scripts/demo_summary.py``).
+``tests/data/demo_summary.json`` (written from that run's results.json by ``scripts/demo_summary.py``).
 
 A change to the statistics that moves these numbers must say why, and regenerate the summary.
 """
