@@ -36,6 +36,9 @@ DEFAULT_STUDY = "thesis_90deg_turn.toml"
 #: name of the built-in open reference model in ``[reference] model``.
 BUILTIN_REFERENCE = "builtin"
 
+#: ``[reference] model`` of recorded runs (an index table of run files, :mod:`bayesval.campaign.recorded`).
+RECORDED_REFERENCE = "recorded"
+
 #: most Monte Carlo samples of a study (the thesis uses 1000; the campaign plans all of them at once)
 MAX_SAMPLES = 10_000_000
 
@@ -120,19 +123,33 @@ class AnalysisSpec(_Strict):
     top_families: int = 5
 
 
+class ChannelSpec(_Strict):
+    """Where a recorded run keeps one bayesval variable: the channel ``name`` in the run file and its
+    ``unit`` (a pint unit, e.g. ``deg/s``, ``km/h``, ``kN``, ``g``; empty: the variable's SI unit)."""
+
+    name: str = Field(min_length=1)
+    unit: str = ""
+
+
 class ReferenceSpec(_Strict):
-    """``model = "builtin"`` (the open reference model) or ``"package.module:Class"`` /
-    ``"path/to/file.py:Class"`` (a user class, resolved relative to the study file); ``params`` are
-    overrides of ``ReferenceParams`` (builtin) or keyword arguments of the user class."""
+    """``model = "builtin"`` (the open reference model), ``"package.module:Class"`` /
+    ``"path/to/file.py:Class"`` (a user class, resolved relative to the study file) or ``"recorded"``
+    (recorded runs: ``index``, a CSV table of run files relative to the study file, and ``channels``,
+    each bayesval variable's channel and unit, the time channel under ``t``; see
+    :mod:`bayesval.campaign.recorded`); ``params`` are overrides of ``ReferenceParams`` (builtin) or
+    keyword arguments of the user class."""
 
     model: str = BUILTIN_REFERENCE
     params: dict[str, float | int | bool | str] = Field(default_factory=dict)
+    index: str | None = Field(default=None, min_length=1)
+    channels: dict[str, ChannelSpec] = Field(default_factory=dict)
 
     @field_validator("model")
     @classmethod
     def _shape(cls, spec: str) -> str:
-        if spec != BUILTIN_REFERENCE and not re.fullmatch(r".+:[A-Za-z_][A-Za-z0-9_]*", spec):
-            raise ValueError(f"expected {BUILTIN_REFERENCE!r} or 'module:Class'")
+        if spec not in (BUILTIN_REFERENCE, RECORDED_REFERENCE) and not re.fullmatch(
+                r".+:[A-Za-z_][A-Za-z0-9_]*", spec):
+            raise ValueError(f"expected {BUILTIN_REFERENCE!r}, {RECORDED_REFERENCE!r} or 'module:Class'")
         return spec
 
 
@@ -244,6 +261,7 @@ class Study:
         self.base_dir = base_dir
         self._lines = lines or {}
         self._check()
+        self._check_recorded()
 
     # -- error helpers
     def error(self, path: tuple, value: object, reason: str) -> StudyConfigError:
@@ -302,6 +320,28 @@ class Study:
                         ("timeseries", "samples", i), k, f"sample index outside 0..{s.samples - 1}"
                     )
         self._check_metrics()
+
+    def _check_recorded(self) -> None:
+        """Recorded runs: the index is read and checked, and the samples are its rows (``samples``
+        defaults to their number and may not exceed it); other kinds take no index or channels."""
+        ref = self.spec.reference
+        if ref.model != RECORDED_REFERENCE:
+            for key in ("index", "channels"):
+                if key in ref.model_fields_set:
+                    raise self.error(("reference", key), getattr(ref, key),
+                                     f"only for model = {RECORDED_REFERENCE!r} (recorded runs)")
+            return
+        from bayesval.campaign.recorded import channel_map, read_index
+
+        channel_map(self)
+        self.recorded_index = read_index(self)
+        n = self.recorded_index.n_runs
+        if "samples" not in self.spec.model_fields_set:
+            self.spec = self.spec.model_copy(update={"samples": n})
+        elif self.spec.samples > n:
+            raise self.error(("samples",), self.spec.samples,
+                             f"the index {self.recorded_index.path.name} lists {n} recorded runs; the "
+                             f"samples are its rows: ask for at most {n} (or leave samples out)")
 
     def _check_metrics(self) -> None:
         try:
@@ -383,6 +423,11 @@ class Study:
             return self
         if not isinstance(n, int | np.integer) or isinstance(n, bool) or not 0 < n <= MAX_SAMPLES:
             raise ParameterError("samples", n, f"must be a positive integer <= {MAX_SAMPLES:,}", "--samples")
+        index = getattr(self, "recorded_index", None)
+        if index is not None and n > index.n_runs:
+            raise ParameterError("samples", n, f"the index {index.path.name} lists {index.n_runs} "
+                                 f"recorded runs; the samples are its rows: ask for at most {index.n_runs}",
+                                 "--samples")
         spec = self.spec.model_copy(update={"samples": int(n)})
         return Study(spec, self.source, self.base_dir, self._lines)
 
@@ -395,6 +440,9 @@ class Study:
                 "calibration": True,
                 "metrics": {"__all__": {"functional"}}}
         payload = self.spec.model_dump_json(exclude=skip)
+        index = getattr(self, "recorded_index", None)
+        if index is not None:  # the recorded runs are data the numbers come from
+            payload += index.digest()
         return hashlib.sha256((payload + code_fingerprint()).encode()).hexdigest()
 
     def __repr__(self) -> str:
@@ -403,6 +451,7 @@ class Study:
 
 #: packages and modules whose source determines a campaign's numbers
 _NUMBER_SOURCES = ("vehicles", "manoeuvres.py", "metrics.py", "campaign/runner.py", "campaign/sampling.py",
+                   "campaign/recorded.py",
                    "campaign/differences.py")
 
 

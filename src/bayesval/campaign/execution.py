@@ -42,8 +42,7 @@ import numpy as np
 import xarray as xr
 
 from bayesval.campaign.config import Study, load_study
-from bayesval.campaign.runner import check_study, run_chunk, run_nominal
-from bayesval.campaign.sampling import draw_samples
+from bayesval.campaign.runner import check_study, run_chunk, run_nominal, sample_values
 from bayesval.campaign.storage import CampaignStore, Layout, load_campaign, timeseries_indices
 from bayesval.errors import BayesvalError, ParameterError
 from bayesval.progress import Progress, reporting
@@ -76,9 +75,7 @@ def plan(study: Study, store: CampaignStore, *, resume: bool, chunk_size: int | 
     size = int(study.spec.chunk_size if chunk_size is None else chunk_size)
     check_chunk_memory(study, size, chunk_size is not None)
     first = next(iter(study.spec.uncertain))
-    values = draw_samples({first: study.spec.uncertain[first]}, np.arange(study.n_samples), study.spec.seed)[
-        first
-    ]
+    values = sample_values(study, np.arange(study.n_samples), [first])[first]
     layout = Layout(study.n_samples, size, timeseries_indices(study, values))
     store.create(study, layout)
     return layout, True

@@ -5,7 +5,8 @@ implementation model may be a high-order model, or driving data). ``[reference] 
 
 - ``"builtin"``: ``bayesval.vehicles.reference.ReferenceModel(ReferenceParams().with_overrides(**params))``;
 - ``"package.module:Class"``: imported with :mod:`importlib`, built as ``Class(**params)``;
-- ``"path/to/file.py:Class"``: the file is loaded by path (relative paths from the study file's folder).
+- ``"path/to/file.py:Class"``: the file is loaded by path (relative paths from the study file's folder);
+- ``"recorded"``: recorded runs (:mod:`bayesval.campaign.recorded`), an index of run files and a channel map.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from bayesval.campaign.config import BUILTIN_REFERENCE, Study
+from bayesval.campaign.config import BUILTIN_REFERENCE, RECORDED_REFERENCE, Study
 from bayesval.errors import ParameterError
 from bayesval.vehicles.protocol import ReferenceModel
 
@@ -70,6 +71,10 @@ def make_reference(study: Study) -> ReferenceModel:
             raise study.error(("reference", "params"), dict(ref_spec.params),
                               f"not parameters of the built-in reference model: {exc}") from None
         model = Builtin(params)
+    elif ref_spec.model == RECORDED_REFERENCE:
+        from bayesval.campaign.recorded import make_recorded
+
+        model = make_recorded(study)
     else:
         cls = load_reference_class(ref_spec.model, study.base_dir, source)
         try:

@@ -25,6 +25,7 @@ from bayesval.campaign.sampling import draw_samples
 from bayesval.errors import ParameterError, SimulationError
 from bayesval.vehicles.inputs import DriveInputs
 from bayesval.vehicles.params import AbstractParams
+from bayesval.vehicles.protocol import GivenRuns
 
 #: variable names of a chunk Dataset that an uncertain parameter may not take.
 RESERVED = frozenset(
@@ -42,6 +43,7 @@ RESERVED = frozenset(
         "validity_reason_reference",
         "m_add1",
         "m_add2",
+        "source_dt_reference",
     }
 )
 
@@ -110,6 +112,18 @@ def sampled_value_error(study: Study, exc: ParameterError, names: list[str], lab
                        f"[{lo:g}, {hi:g}]")
 
 
+def sample_values(study: Study, labels: np.ndarray, names: list[str] | None = None) -> dict[str, np.ndarray]:
+    """The uncertain parameters' values (``names``, default all) of the samples ``labels``: drawn
+    (:func:`~bayesval.campaign.sampling.draw_samples`), or those of the runs when the reference's
+    runs are given (recorded runs: sample k is run k)."""
+    ref = reference_for(study)
+    names = list(study.spec.uncertain) if names is None else names
+    if isinstance(ref, GivenRuns):
+        values = ref.run_values(labels)
+        return {k: values[k] for k in names}
+    return draw_samples({k: study.spec.uncertain[k] for k in names}, labels, study.spec.seed)
+
+
 def check_study(study: Study) -> None:
     """Fail early, in the calling process, on what can only be checked with the models at hand."""
     ref = reference_for(study)
@@ -171,10 +185,12 @@ def _validity(ref_run: xr.Dataset, n: int) -> dict[str, tuple]:
 
 
 def simulate_batch(
-    study: Study, samples: dict[str, np.ndarray], labels: np.ndarray, keep: np.ndarray | None = None
+    study: Study, samples: dict[str, np.ndarray], labels: np.ndarray, keep: np.ndarray | None = None,
+    runs: np.ndarray | None = None,
 ) -> ChunkResult:
     """Run the reference and every test case for the parameter ``samples`` (arrays of equal length)
-    labelled by the global sample indices ``labels``; keep full time series where ``keep`` is True."""
+    labelled by the global sample indices ``labels``; keep full time series where ``keep`` is True.
+    A reference of given runs (:class:`GivenRuns`) loads ``runs`` (default: ``labels``) instead."""
     from bayesval.vehicles.single_track import simulate_abstract
 
     labels = np.asarray(labels, dtype=np.int64)
@@ -184,7 +200,10 @@ def simulate_batch(
     man, dt = study.manoeuvre, study.spec.dt
 
     try:
-        ref_run = ref.simulate({k: np.asarray(samples[k], float) for k in to_ref}, man, dt)
+        if isinstance(ref, GivenRuns):
+            ref_run = ref.load(labels if runs is None else np.asarray(runs, np.int64), man, dt)
+        else:
+            ref_run = ref.simulate({k: np.asarray(samples[k], float) for k in to_ref}, man, dt)
     except ParameterError as exc:
         raise (sampled_value_error(study, exc, to_ref, labels, "reference model") or exc) from None
     if ref_run.sizes.get("sample") != n:
@@ -274,6 +293,9 @@ def simulate_batch(
                 np.asarray(ref_run[k].values, float),
                 {"units": "kg", "long_name": f"added mass {k} (§4.2)"},
             )
+    if "source_dt" in ref_run:  # recorded runs: each run's own step, to tell which were resampled
+        ds["source_dt_reference"] = ("sample", np.asarray(ref_run["source_dt"].values, float),
+                                     {"units": "s", "long_name": "time step of the recorded reference run"})
     ds = ds.assign_coords(sample=labels, test_case=tcs, metric=list(study.metric_keys))
 
     timeseries = {}
@@ -288,7 +310,7 @@ def run_chunk(study: Study, start: int, stop: int, keep_timeseries: np.ndarray |
     if not 0 <= start < stop <= study.n_samples:
         raise ParameterError("chunk", (start, stop), f"must satisfy 0 <= start < stop <= {study.n_samples}")
     labels = np.arange(start, stop)
-    samples = draw_samples(study.spec.uncertain, labels, study.spec.seed)
+    samples = sample_values(study, labels)
     keep = np.isin(labels, np.asarray(keep_timeseries if keep_timeseries is not None else [], dtype=np.int64))
     return simulate_batch(study, samples, labels, keep)
 
@@ -297,6 +319,10 @@ def run_nominal(study: Study) -> ChunkResult:
     """The deterministic nominal run outside the Monte Carlo sample (uncertain parameters at
     ``[timeseries] nominal`` values, e.g. p = 0 as in Figs. 5.3–5.5), labelled sample −1."""
     values = study.nominal_values()
+    ref = reference_for(study)
+    if isinstance(ref, GivenRuns):  # the run nearest to the nominal values stands for them
+        run = np.array([ref.nearest_run(values)])
+        return simulate_batch(study, ref.run_values(run), np.array([-1]), keep=np.array([True]), runs=run)
     res = simulate_batch(
         study, {k: np.array([v]) for k, v in values.items()}, np.array([-1]), keep=np.array([True])
     )

@@ -27,3 +27,25 @@ class ReferenceModel(Protocol):
 
     def simulate(self, samples: dict[str, np.ndarray], manoeuvre: Manoeuvre, dt: float) -> xr.Dataset:
         ...
+
+
+@runtime_checkable
+class GivenRuns(Protocol):
+    """A reference whose runs are given rather than simulated (recorded runs): the campaign's
+    sample k is its run k, with the uncertain parameters' values it was recorded at.
+
+    ``load`` returns the runs as ``simulate`` does (the same Dataset schema); ``nearest_run`` picks
+    the run that stands for the nominal parameter values.
+    """
+
+    uncertain: frozenset[str]
+    n_runs: int
+
+    def run_values(self, runs: np.ndarray) -> dict[str, np.ndarray]:
+        ...
+
+    def nearest_run(self, values: dict[str, float]) -> int:
+        ...
+
+    def load(self, runs: np.ndarray, manoeuvre: Manoeuvre, dt: float) -> xr.Dataset:
+        ...
