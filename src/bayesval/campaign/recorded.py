@@ -306,6 +306,12 @@ def resample(t: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
     return np.interp(grid, t, values)
 
 
+def resampled(steps: np.ndarray, dt: float) -> np.ndarray:
+    """Which runs of own steps ``steps`` [s] were resampled onto a grid of ``dt`` [s]."""
+    steps = np.asarray(steps, float)
+    return np.abs(steps - dt) > RATE_TOLERANCE * dt
+
+
 # ------------------------------------------------------------------------------------------ the model
 class RecordedRuns:
     """The reference of recorded runs: run k of the index is the campaign's sample k

@@ -294,6 +294,7 @@ def load_campaign(out_dir: str | Path, *, allow_partial: bool = False) -> xr.Dat
         "n_samples": m["n_samples"],
         "complete": int(not missing),
         "seed": m["study"]["seed"],
+        "dt": float(m["study"]["dt"]),
         "uncertain": ",".join(m["study"]["uncertain"]),
     }
     return ds

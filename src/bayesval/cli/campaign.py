@@ -74,6 +74,23 @@ def summary_tables(ds: xr.Dataset) -> list[Table]:
     return tables
 
 
+def resampled_note(ds: xr.Dataset) -> str:
+    """For recorded reference runs sampled at another step than the study's: how many, at which
+    steps, resampled onto the study's grid ("" when none was)."""
+    if "source_dt_reference" not in ds:
+        return ""
+    from bayesval.campaign.recorded import resampled
+
+    steps = np.asarray(ds["source_dt_reference"].values, float)
+    dt = float(ds.attrs.get("dt", np.nan))
+    which = resampled(steps, dt)
+    if not which.any():
+        return ""
+    rates = ", ".join(f"{s:g} s" for s in np.unique(np.round(steps[which], 12)))
+    return (f"{int(which.sum())} of {steps.size} recorded reference runs were sampled at another step "
+            f"({rates}) and resampled onto the study's grid (dt = {dt:g} s) by linear interpolation")
+
+
 @command("campaign")
 def campaign(
     out: Annotated[Path, out_folder("Output folder (chunks, manifest, time series).")],
@@ -91,16 +108,30 @@ def campaign(
         bool, typer.Option("--threads", help="Local workers as threads, not processes.")
     ] = False,
     progress: ShowProgress = True,
+    export: Annotated[
+        Path | None, typer.Option("--export", help="Also write the tidy table (one row per sample × test "
+                                  "case × metric: parameters, x_A, x_I, d) to this .csv or .parquet file.")
+    ] = None,
 ) -> None:
     """Monte Carlo campaign (thesis §4.2, §5.2): reference, then every test case's abstract model;
     stores x_I, x_A and d = |x_A − x_I|/|x_I| per sample, test case and metric in --out."""
     from bayesval.campaign import run_campaign
+    from bayesval.campaign.export import check_export_path, export_table
 
+    if export is not None:
+        check_export_path(export)  # before the campaign runs
     with reporting(progress, warnings=True) as bars:
         ds = run_campaign(study, out, samples=samples, workers=workers, scheduler=scheduler, resume=resume,
                           progress=bars, chunk_size=chunk_size, processes=not threads)
     console = stdout_console(120)
     for table in summary_tables(ds):
         console.print(table)
+    note = resampled_note(ds)
+    if note:
+        console.print(note, markup=False, highlight=False, soft_wrap=True)
     console.print(f"{ds.sizes['sample']} samples × {ds.sizes['test_case']} test cases stored in {out}",
                   markup=False, highlight=False)
+    if export is not None:
+        export_table(ds, export)
+        console.print(f"tidy table ({ds.sizes['sample'] * ds.sizes['test_case'] * ds.sizes['metric']} rows) "
+                      f"written to {export}", markup=False, highlight=False)
