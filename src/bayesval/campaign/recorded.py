@@ -219,7 +219,8 @@ Raw = dict[str, tuple[np.ndarray | None, np.ndarray]]
 def read_channels(path: Path, channels: dict[str, Channel]) -> Raw:
     """The raw channels of one run file, by bayesval key: (time stamps, values), the time stamps
     ``None`` where the channel shares the time channel (CSV, Parquet; MDF4 gives each channel its
-    own, in the time channel's unit). A channel the file lacks is an error naming file and channel."""
+    own, in the time channel's unit, where it differs). A channel the file lacks is an error naming
+    file and channel."""
     kind = FORMATS[path.suffix.lower()]
     names = {c.name for c in channels.values()}
     if kind == "MDF4":
@@ -261,9 +262,14 @@ def _read_mdf(path: Path, channels: dict[str, Channel]) -> Raw:
             if ch.name not in have:
                 raise _missing(path, ch, sorted(have))
         keys = list(channels)
-        signals = mdf.select([channels[k].name for k in keys])
-        return {k: (np.asarray(s.timestamps, float), _numeric(s.samples, path, channels[k]))
-                for k, s in zip(keys, signals, strict=True)}
+        signals = mdf.select([channels[k].name for k in keys], copy_master=False)
+        master = np.asarray(signals[keys.index(TIME_KEY)].timestamps, float)
+        out = {}
+        for k, sig in zip(keys, signals, strict=True):
+            stamps = np.asarray(sig.timestamps, float)
+            shared = stamps is master or (stamps.size == master.size and np.array_equal(stamps, master))
+            out[k] = (None if shared else stamps, _numeric(sig.samples, path, channels[k]))
+        return out
 
 
 def _missing(path: Path, ch: Channel, have: list[str]) -> ParameterError:
@@ -366,7 +372,7 @@ class RecordedRuns:
             for k in keys:
                 stamps, values = raw[k]
                 t = t_main if stamps is None else tch.to_si(stamps)
-                if stamps is not None and t is not t_main:
+                if stamps is not None:
                     check_time(t, grid, path, tch)
                 if t.size != values.size:
                     raise ParameterError(f"reference.channels.{k}", self.channels[k].name,
