@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint install clean
+.PHONY: demo test bench lint install clean example-recorded
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,6 +22,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/run.py
+
+# recorded runs of examples/recorded/ (MDF4 and CSV, generated from the built-in reference)
+example-recorded: $(STAMP)
+	$(BIN)/python scripts/make_recorded_example.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench examples scripts

@@ -302,3 +302,25 @@ def test_cli_export_and_a_bad_extension(tmp_path, builtin_campaign):
     table = pd.read_parquet(tmp_path / "d.parquet")
     assert len(table) == 2 * 3 * 8
     np.testing.assert_array_equal(table["d"].to_numpy(), tidy_table(load_campaign(out))["d"].to_numpy())
+
+
+# --------------------------------------------------------------------------------------- example
+def test_the_example_study_runs_on_generated_runs(tmp_path):
+    """examples/recorded/study.toml on runs of scripts/make_recorded_example.py (50 Hz, MDF4 and CSV)."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("make_recorded_example",
+                                                  root / "scripts" / "make_recorded_example.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    script.make_runs(tmp_path / "runs", n_runs=4)
+    (tmp_path / "study.toml").write_text((root / "examples" / "recorded" / "study.toml").read_text())
+    res = CliRunner().invoke(app, ["campaign", str(tmp_path / "study.toml"), "--out", str(tmp_path / "out"),
+                                   "--no-progress", "--export", str(tmp_path / "d.csv")])
+    assert res.exit_code == 0, res.output
+    assert "4 of 4 recorded reference runs were sampled at another step (0.02 s)" in res.output
+    table = pd.read_csv(tmp_path / "d.csv")
+    assert len(table) == 4 * 3 * 8 and np.isfinite(table["d"]).all()
+    assert sorted(p.suffix for p in (tmp_path / "runs").glob("run*")) == [".csv", ".csv", ".mf4", ".mf4"]
