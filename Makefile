@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint install clean fmu-example
+.PHONY: demo test bench lint install clean fmu-example example-recorded
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ bench: $(STAMP)
 # the open reference as an FMU next to the example study that uses it (not committed: a build product)
 fmu-example: $(STAMP)
 	$(BIN)/bayesval export-fmu --model reference --out examples/truck_reference.fmu
+
+# recorded runs of examples/recorded/ (MDF4 and CSV, generated from the built-in reference)
+example-recorded: $(STAMP)
+	$(BIN)/python scripts/make_recorded_example.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench examples scripts

@@ -7,6 +7,7 @@ implementation model may be a high-order model, or driving data). ``[reference] 
 - ``"package.module:Class"``: imported with :mod:`importlib`, built as ``Class(**params)``;
 - ``"path/to/file.py:Class"``: the file is loaded by path (relative paths from the study file's folder);
 - ``"fmu"``: a Functional Mock-up Unit simulated with FMPy (:class:`bayesval.campaign.fmu.FmuReference`).
+- ``"recorded"``: recorded runs (:mod:`bayesval.campaign.recorded`), an index of run files and a channel map.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from bayesval.campaign.config import BUILTIN_REFERENCE, FMU_REFERENCE, Study
+from bayesval.campaign.config import BUILTIN_REFERENCE, FMU_REFERENCE, RECORDED_REFERENCE, Study
 from bayesval.errors import ParameterError
 from bayesval.vehicles.protocol import ReferenceModel
 
@@ -75,6 +76,10 @@ def make_reference(study: Study) -> ReferenceModel:
         from bayesval.campaign.fmu import FmuReference
 
         model = FmuReference(study)
+    elif ref_spec.model == RECORDED_REFERENCE:
+        from bayesval.campaign.recorded import make_recorded
+
+        model = make_recorded(study)
     else:
         cls = load_reference_class(ref_spec.model, study.base_dir, source)
         try:
