@@ -65,7 +65,7 @@ class LogIntegral:
     log_value: float
     theta_error: float            # Σ over panels of |Kronrod − Gauss| / value (θ rule)
     nuisance_error: float         # nodes' nuisance-quadrature errors, weighted by their share
-    rounding_error: float         # float64 rounding of the log-likelihood sums at the peak
+    rounding_error: float         # float64 rounding of the log-likelihood sums, weighted by share
     n_panels: int
 
     @property
@@ -187,6 +187,18 @@ class ThetaPanels:
         with np.errstate(over="ignore"):
             node = self._node_shares(idx) * np.expm1(np.minimum(self._node_error(idx), 50.0))
         return theta, share * node.sum(axis=1), share[:, None] * node
+
+    def rounding(self, idx: np.ndarray, total: float) -> float:
+        """Rounding error (nats) of an integral ``total`` over the panels ``idx``: each node's
+        log-likelihood sum is off by up to ROUNDING·|log m|·√n, weighted by the node's share of the
+        integral — a node that carries none (log m = −10⁹³ in a far tail) moves it by nothing."""
+        with np.errstate(invalid="ignore", over="ignore"):
+            share = np.where(np.isfinite(self.lk[idx]), np.exp(self.lk[idx] - total), 0.0)
+        node = share[:, None] * self._node_shares(idx)
+        root_n = max(self.nuisance.model.y.size, 1) ** 0.5
+        per_node = ROUNDING * np.abs(np.where(node > 0, self.v[idx], 0.0)) * root_n
+        with np.errstate(over="ignore", invalid="ignore"):
+            return float(np.log1p(np.sum(node * np.expm1(np.minimum(per_node, 50.0)))))
 
     # -- the integral --------------------------------------------------------------------------------
     def _adaptive_at(self, panel_idx: np.ndarray, node_idx: np.ndarray) -> None:
@@ -347,11 +359,8 @@ class ThetaPanels:
         if not np.isfinite(total):
             return LogIntegral(a, b, total, 0.0, 0.0, 0.0, int(idx.size))
         theta_err, nuis_err, _ = self.errors(idx, total)
-        finite = self.v[idx][np.isfinite(self.v[idx])]
-        peak = float(np.max(np.abs(finite))) if finite.size else 0.0
-        rounding = ROUNDING * peak * max(self.nuisance.model.y.size, 1) ** 0.5
         return LogIntegral(a, b, total, float(np.log1p(theta_err.sum())), float(np.log1p(nuis_err.sum())),
-                           float(rounding), int(idx.size))
+                           self.rounding(idx, total), int(idx.size))
 
 
 @lru_cache(maxsize=2)
