@@ -232,8 +232,8 @@ class DatasetEvidence:
 
     def joint_draws(self, n: int, rng: np.random.Generator, hdi_prob: float = 0.95,
                     **kw) -> JointDraws:
-        """``n`` draws of (θ, η) from p(θ, η | y) (sampling-importance-resampling)."""
-        return joint_draws(self.model, self.posterior(hdi_prob), n, rng, **kw)
+        """``n`` draws of (θ, η) from p(θ, η | y) (sampling-importance-resampling, :mod:`.draws`)."""
+        return joint_draws(self.nuisance, self.posterior(hdi_prob), n, rng, **kw)
 
     def likelihood_failure(self) -> str:
         """Why the log-likelihood values integrated so far cannot be a density's, or '': above
