@@ -89,7 +89,10 @@ def mixture_probability(probs: list[H0Probability], weights: np.ndarray) -> H0Pr
     p0p1 = math.exp(log_p0 + log_p1)
     se = math.sqrt(var_p) / p0p1 if p0p1 > 0 else 0.0
     n_draws = max((p.n_draws for p in probs if p.n_draws is not None), default=None)
-    return H0Probability(log_p0, log_p1, bound, se, n_draws)
+    # the effective sample size of the mixture: that of its poorest member that carries weight
+    n_eff = min((p.n_eff for p, wk in zip(probs, w, strict=True) if p.n_eff is not None and wk > 1e-12),
+                default=None)
+    return H0Probability(log_p0, log_p1, bound, se, n_draws, n_eff)
 
 
 def _mixture_draws(members: list[FunctionalResult], weights: np.ndarray, n: int,

@@ -172,13 +172,16 @@ class H0Probability:
     """P(H0) and P(H1) as natural logs, exact or estimated from draws.
 
     ``bound`` says that the value is only a bound on P(H0) (all draws on one side: "lower" means
-    P(H0) ≥ the value); ``se_log_odds`` is the Monte Carlo standard error of ln(P(H0)/P(H1))."""
+    P(H0) ≥ the value); ``se_log_odds`` is the Monte Carlo standard error of ln(P(H0)/P(H1));
+    ``n_eff`` the effective sample size of the ``n_draws`` draws (importance-resampled draws carry
+    fewer independent ones than their count)."""
 
     log_p0: float
     log_p1: float
     bound: Bound | None = None
     se_log_odds: float = 0.0
     n_draws: int | None = None
+    n_eff: float | None = None
 
     @classmethod
     def exact(cls, log_a0: float, log_a1: float) -> H0Probability:
@@ -202,7 +205,7 @@ class H0Probability:
         else:
             p = k / n
         se = 1.0 / math.sqrt(n_eff * p * (1.0 - p))          # delta method for ln(p/(1 − p))
-        return cls(math.log(p), math.log1p(-p), bound, se, n)
+        return cls(math.log(p), math.log1p(-p), bound, se, n, n_eff)
 
     @property
     def p0(self) -> float:
@@ -218,7 +221,10 @@ class H0Probability:
         if self.n_draws is None:
             return "exact"
         side = {"lower": "all satisfy H0", "upper": "none satisfies H0", None: ""}[self.bound]
-        return f"from {self.n_draws} draws" + (f" ({side}: a {self.bound} bound)" if self.bound else "")
+        size = f"from {self.n_draws} draws"
+        if self.n_eff is not None and self.n_eff < 0.99 * self.n_draws:
+            size += f" of effective sample size {self.n_eff:.0f}"
+        return size + (f" ({side}: a {self.bound} bound)" if self.bound else "")
 
 
 def bayes_factor(posterior: H0Probability, prior: H0Probability) -> tuple[float | None, str | None,
