@@ -40,7 +40,7 @@ def _al_kappa_integrand(n, s_plus, s_minus, kap, b_scale, kappa_upper):
 
 
 def al_log_m(y: np.ndarray, mu: np.ndarray, b_scale: float, kappa_upper: float = 50.0,
-             chunk: int = 500) -> np.ndarray:
+             chunk: int = 500, n_scan: int = 241) -> np.ndarray:
     """log m(μ) = log ∫∫ L(μ, b, κ) p(b) p(κ) db dκ.
 
     κ: a geometric scan of (10⁻⁴, K] locates, for each μ, the window where the integrand is within
@@ -53,7 +53,7 @@ def al_log_m(y: np.ndarray, mu: np.ndarray, b_scale: float, kappa_upper: float =
     k = np.searchsorted(y, mu)
     s_minus = k * mu - csum[k]
     s_plus = (csum[-1] - csum[k]) - (n - k) * mu
-    coarse = np.geomspace(1e-4, kappa_upper, 241)
+    coarse = np.geomspace(1e-4, kappa_upper, n_scan)
     x8, w8 = np.polynomial.legendre.leggauss(8)
     t = (np.arange(12)[:, None] + 0.5 * (x8[None, :] + 1.0)).ravel() / 12.0        # in (0, 1)
     wt = np.tile(w8 / 24.0, 12)
@@ -85,10 +85,10 @@ def _windows(log_m, a: float, b: float, drop: float = 60.0, n_coarse: int = 801)
     return a, b
 
 
-def log_integral(log_m, y: np.ndarray, a: float, b: float, pieces: int = 200) -> float:
+def log_integral(log_m, y: np.ndarray, a: float, b: float, pieces: int = 200, n_coarse: int = 801) -> float:
     """log ∫_a^b m(θ) dθ: Gauss–Legendre between the data points (kinks) inside the mass window,
-    with the window also cut into ``pieces`` equal parts."""
-    lo, hi = _windows(log_m, a, b)
+    with the window also cut into ``pieces`` equal parts (the window located on ``n_coarse`` points)."""
+    lo, hi = _windows(log_m, a, b, n_coarse=n_coarse)
     edges = np.unique(np.concatenate([np.linspace(lo, hi, pieces + 1), y[(y > lo) & (y < hi)]]))
     x, w = _gl(edges)
     return float(special.logsumexp(log_m(x) + np.log(w)))
@@ -104,10 +104,10 @@ def posterior_mean(log_m, y: np.ndarray, a: float = 0.0, b: float = 1.0, pieces:
     return float(np.sum(x * p) / np.sum(p))
 
 
-def log10_bf01(log_m, y: np.ndarray, eps: float) -> float:
+def log10_bf01(log_m, y: np.ndarray, eps: float, n_coarse: int = 801) -> float:
     """log10 B01 (Eq. 2.8) with θ ~ U(0, ε) under H0 and U(ε, 1) under H1."""
-    z0 = log_integral(log_m, y, 0.0, eps)
-    z1 = log_integral(log_m, y, eps, 1.0)
+    z0 = log_integral(log_m, y, 0.0, eps, n_coarse=n_coarse)
+    z1 = log_integral(log_m, y, eps, 1.0, n_coarse=n_coarse)
     return ((z0 - math.log(eps)) - (z1 - math.log1p(-eps))) / math.log(10.0)
 
 
