@@ -216,3 +216,35 @@ def test_model_index_mixing_counts_changes_of_model():
     assert rhat > 1.01                                  # one chain never left M1
     stuck = np.ones((4, 50), dtype=int)
     assert index_mixing(None, stuck) == (0, pytest.approx(float("nan"), nan_ok=True))
+
+
+def test_rounding_error_is_weighted_by_each_nodes_share():
+    """TC3 trailer lateral acceleration, gumbel_r: a far-tail node holds a log m of order −10¹⁴
+    (ROUNDING·|log m|·√n of 55 nats once made the whole estimate); it carries none of the integral.
+    Independent: the bound log(1 + Σ share·(e^δ − 1)) with each node's Kronrod share, in logs."""
+    from scipy import special
+
+    from bayesval.hypothesis.quadrature.panels import ROUNDING
+    from bayesval.hypothesis.quadrature.rules import KRONROD_WEIGHTS
+
+    y = DEMO["TC3/peak_lat_acc_trailer"]
+    ev = DatasetEvidence(y, "gumbel_r")
+    total = ev.total()
+    p = ev.panels
+    delta = ROUNDING * np.abs(p.v) * math.sqrt(y.size)
+    assert np.nanmax(np.where(np.isfinite(p.v), delta, np.nan)) > 1.0       # the far-tail node
+    half = 0.5 * (p.edges[:, 1] - p.edges[:, 0])
+    log_share = p.v + np.log(KRONROD_WEIGHTS * half[:, None]) - total.log_value
+    ok = np.isfinite(log_share)
+    expected = np.logaddexp(0.0, special.logsumexp(log_share[ok] + np.log(np.expm1(delta[ok]))))
+    assert total.rounding_error == pytest.approx(expected, rel=1e-6)
+    assert total.rounding_error < 1e-8
+    # a node carrying a share s of the integral with δ = 100 nats: ≈ 100 + ln s, not capped at 50
+    i, k = np.unravel_index(np.nanargmax(np.where(ok, log_share, np.nan)), p.v.shape)
+    v = p.v.copy()
+    p.v[i, k] = 100.0 / (ROUNDING * math.sqrt(y.size))
+    try:
+        big = p.rounding(p.within(0.0, 1.0), total.log_value)
+    finally:
+        p.v = v
+    assert big > 100.0 + log_share[i, k] - 1.0

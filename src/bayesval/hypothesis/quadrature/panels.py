@@ -190,15 +190,19 @@ class ThetaPanels:
 
     def rounding(self, idx: np.ndarray, total: float) -> float:
         """Rounding error (nats) of an integral ``total`` over the panels ``idx``: each node's
-        log-likelihood sum is off by up to ROUNDING·|log m|·√n, weighted by the node's share of the
-        integral — a node that carries none (log m = −10⁹³ in a far tail) moves it by nothing."""
-        with np.errstate(invalid="ignore", over="ignore"):
-            share = np.where(np.isfinite(self.lk[idx]), np.exp(self.lk[idx] - total), 0.0)
-        node = share[:, None] * self._node_shares(idx)
+        log-likelihood sum is off by up to δ = ROUNDING·|log m|·√n, so the integral by at most
+        log(1 + Σ share·(e^δ − 1)) with each node's share of it — a node that carries none
+        (log m = −10⁹³ in a far tail) moves it by nothing. Summed in logs: no cap on δ."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            log_share = (self.lk[idx] - total)[:, None] + np.log(self._node_shares(idx))
         root_n = max(self.nuisance.model.y.size, 1) ** 0.5
-        per_node = ROUNDING * np.abs(np.where(node > 0, self.v[idx], 0.0)) * root_n
-        with np.errstate(over="ignore", invalid="ignore"):
-            return float(np.log1p(np.sum(node * np.expm1(np.minimum(per_node, 50.0)))))
+        delta = ROUNDING * np.abs(self.v[idx]) * root_n
+        carried = np.isfinite(log_share) & np.isfinite(delta) & (delta > 0)
+        d = delta[carried]
+        with np.errstate(divide="ignore"):
+            log_expm1 = np.where(d > 1.0, d + np.log(-np.expm1(-np.maximum(d, 1.0))),
+                                 np.log(np.expm1(np.minimum(d, 1.0))))
+        return float(np.logaddexp(0.0, logsumexp(log_share[carried] + log_expm1)))
 
     # -- the integral --------------------------------------------------------------------------------
     def _adaptive_at(self, panel_idx: np.ndarray, node_idx: np.ndarray) -> None:
