@@ -256,3 +256,12 @@ def test_the_issue_case_location_accepts_what_every_functional_rejects():
         for spec in ("mean", "coverage"):
             r = functional_hypothesis(y, spec, 0.06, family=family, random_seed=0)
             assert (r.decision_pe, r.decision_mc) == ("invalid", "invalid"), (family, spec)
+
+
+def test_a_probability_from_draws_states_their_effective_sample_size():
+    from bayesval.hypothesis.functionals import H0Probability
+
+    p = H0Probability.from_draws(np.ones(4000, dtype=bool), n_eff=2.3)
+    assert p.bound == "lower" and p.p0 == pytest.approx(2.3 / 3.3)
+    assert "effective sample size 2" in p.describe() and "4000 draws" in p.describe()
+    assert "effective" not in H0Probability.from_draws(np.ones(4000, dtype=bool)).describe()

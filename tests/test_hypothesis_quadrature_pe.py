@@ -212,3 +212,30 @@ def test_quadrature_agrees_with_nuts_within_monte_carlo_error(family):
         se = math.hypot(a.std() / math.sqrt(quad.diagnostics.ess_bulk_min),
                         b.std() / math.sqrt(float(az.ess(nuts.idata.posterior[name].values))))
         assert abs(a.mean() - b.mean()) < 4 * se, name
+
+
+def test_joint_draws_follow_the_ridge_of_the_asymmetric_laplace():
+    """TC1 rearward amplification, asymmetric Laplace (b, κ): the posterior of the nuisance given θ is a
+    curved ridge; one Gaussian around its mode left an effective sample size of 2 to 1500 of 8000
+    proposals, by seed. Independent check of the proposal's density: E_q[p(y, θ, η)/q] is the
+    evidence, which the quadrature computes without draws."""
+    from pathlib import Path
+
+    from scipy import special
+
+    from bayesval.hypothesis.quadrature.draws import _propose_along_ridge
+
+    y = np.load(Path(__file__).parent / "data" / "demo_d.npz")["TC1/rearward_amplification"]
+    ev = DatasetEvidence(y, "laplace_asymmetric")
+    for seed in range(3):
+        assert ev.joint_draws(4000, np.random.default_rng(seed)).ess_fraction > 0.6
+    post = ev.posterior()
+    rng = np.random.default_rng(0)
+    theta = post.grid.draws(8000, rng)
+    z0, chol = post.conditional(theta)
+    z, log_q = _propose_along_ridge(ev.nuisance, theta, z0, chol, 1.0, rng)
+    log_w = ev.model.log_joint(theta, z) - log_q - post.log_density(theta)
+    w = np.exp(log_w - log_w.max())
+    ess = w.sum() ** 2 / np.sum(w**2)
+    estimate = special.logsumexp(log_w) - math.log(theta.size)
+    assert abs(estimate - ev.log_evidence) < 4.0 / math.sqrt(ess)       # 4 Monte Carlo errors
