@@ -166,3 +166,17 @@ def test_a_family_bounded_far_below_is_not_integrated_and_changes_nothing(monkey
         assert by_name[row.family].log_evidence <= ranking.fits[row.family].loglik + EVIDENCE_SLACK
     assert fast.p_h0 == pytest.approx(full.p_h0, rel=1e-9, abs=1e-300)
     assert fast.posterior_mean == pytest.approx(full.posterior_mean, rel=1e-9)
+
+
+def test_a_mixture_of_draws_is_as_good_as_its_poorest_weighted_member():
+    from bayesval.hypothesis.averaging import mixture_probability
+    from bayesval.hypothesis.functionals import H0Probability
+
+    good = H0Probability.from_draws(np.ones(4000, dtype=bool))
+    poor = H0Probability.from_draws(np.ones(4000, dtype=bool), n_eff=2.3)
+    exact = H0Probability.exact(0.0, -5.0)
+    mixed = mixture_probability([good, poor, exact], np.array([0.5, 0.5 - 1e-13, 1e-13]))
+    assert (mixed.n_draws, mixed.n_eff) == (4000, 2.3)
+    assert "effective sample size 2" in mixed.describe()
+    # a member of no weight does not speak for the mixture
+    assert mixture_probability([good, poor], np.array([1.0, 0.0])).n_eff == 4000

@@ -88,11 +88,12 @@ def mixture_probability(probs: list[H0Probability], weights: np.ndarray) -> H0Pr
                 for p, wk in zip(probs, w, strict=True))
     p0p1 = math.exp(log_p0 + log_p1)
     se = math.sqrt(var_p) / p0p1 if p0p1 > 0 else 0.0
-    n_draws = max((p.n_draws for p in probs if p.n_draws is not None), default=None)
-    # the effective sample size of the mixture: that of its poorest member that carries weight
-    n_eff = min((p.n_eff for p, wk in zip(probs, w, strict=True) if p.n_eff is not None and wk > 1e-12),
-                default=None)
-    return H0Probability(log_p0, log_p1, bound, se, n_draws, n_eff)
+    # the draws of the mixture are as good as those of its poorest member that carries weight
+    sampled = [p for p, wk in zip(probs, w, strict=True) if p.n_draws is not None and wk > 1e-12] \
+        or [p for p in probs if p.n_draws is not None]
+    poorest = min(sampled, key=lambda p: p.n_draws if p.n_eff is None else p.n_eff, default=None)
+    n_draws = None if poorest is None else poorest.n_draws
+    return H0Probability(log_p0, log_p1, bound, se, n_draws, None if poorest is None else poorest.n_eff)
 
 
 def _mixture_draws(members: list[FunctionalResult], weights: np.ndarray, n: int,

@@ -162,7 +162,8 @@ def _quadrature(ev: DatasetEvidence, eps: float, hdi_prob: float, chains: int, d
     if joint.ess < min(diag.ESS_MIN, 0.5 * chains * draws):
         msg = (f"importance-resampled joint draws have an effective sample size of {joint.ess:.0f} "
                f"of {joint.n_proposals} proposals (largest weight {joint.max_weight:.2g}); the HDI and "
-               f"P(θ ≤ ε) are unaffected, the posterior predictive check rests on few distinct draws")
+               f"P(θ ≤ ε) are unaffected; the posterior predictive check and the functionals of (θ, η) "
+               f"rest on few distinct draws")
         d.messages.append(msg)
         notes.append(msg)
     failed = ev.likelihood_failure() or _numerical_failure(hdi, err, total.error, decision, eps)
