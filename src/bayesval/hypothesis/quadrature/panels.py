@@ -65,7 +65,7 @@ class LogIntegral:
     log_value: float
     theta_error: float            # Σ over panels of |Kronrod − Gauss| / value (θ rule)
     nuisance_error: float         # nodes' nuisance-quadrature errors, weighted by their share
-    rounding_error: float         # float64 rounding of the log-likelihood sums at the peak
+    rounding_error: float         # float64 rounding of the log-likelihood sums, weighted by share
     n_panels: int
 
     @property
@@ -187,6 +187,22 @@ class ThetaPanels:
         with np.errstate(over="ignore"):
             node = self._node_shares(idx) * np.expm1(np.minimum(self._node_error(idx), 50.0))
         return theta, share * node.sum(axis=1), share[:, None] * node
+
+    def rounding(self, idx: np.ndarray, total: float) -> float:
+        """Rounding error (nats) of an integral ``total`` over the panels ``idx``: each node's
+        log-likelihood sum is off by up to δ = ROUNDING·|log m|·√n, so the integral by at most
+        log(1 + Σ share·(e^δ − 1)) with each node's share of it — a node that carries none
+        (log m = −10⁹³ in a far tail) moves it by nothing. Summed in logs: no cap on δ."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            log_share = (self.lk[idx] - total)[:, None] + np.log(self._node_shares(idx))
+        root_n = max(self.nuisance.model.y.size, 1) ** 0.5
+        delta = ROUNDING * np.abs(self.v[idx]) * root_n
+        carried = np.isfinite(log_share) & np.isfinite(delta) & (delta > 0)
+        d = delta[carried]
+        with np.errstate(divide="ignore"):
+            log_expm1 = np.where(d > 1.0, d + np.log(-np.expm1(-np.maximum(d, 1.0))),
+                                 np.log(np.expm1(np.minimum(d, 1.0))))
+        return float(np.logaddexp(0.0, logsumexp(log_share[carried] + log_expm1)))
 
     # -- the integral --------------------------------------------------------------------------------
     def _adaptive_at(self, panel_idx: np.ndarray, node_idx: np.ndarray) -> None:
@@ -347,11 +363,8 @@ class ThetaPanels:
         if not np.isfinite(total):
             return LogIntegral(a, b, total, 0.0, 0.0, 0.0, int(idx.size))
         theta_err, nuis_err, _ = self.errors(idx, total)
-        finite = self.v[idx][np.isfinite(self.v[idx])]
-        peak = float(np.max(np.abs(finite))) if finite.size else 0.0
-        rounding = ROUNDING * peak * max(self.nuisance.model.y.size, 1) ** 0.5
         return LogIntegral(a, b, total, float(np.log1p(theta_err.sum())), float(np.log1p(nuis_err.sum())),
-                           float(rounding), int(idx.size))
+                           self.rounding(idx, total), int(idx.size))
 
 
 @lru_cache(maxsize=2)
