@@ -43,6 +43,18 @@ def as_eps(eps, source: str = "argument") -> float:
         raise ParameterError("eps", eps, "must lie in (0, 1): θ_l has the prior U(0, 1)", source)
     return v
 
+def check_count(name: str, value, low: int, source: str = "argument") -> int:
+    """``value`` as an integer ≥ ``low`` (a number of draws, of families), else ParameterError."""
+    if isinstance(value, bool) or not (isinstance(value, int | np.integer) and value >= low):
+        raise ParameterError(name, value, f"must be an integer ≥ {low}", source)
+    return int(value)
+
+
+def check_probabilities(source: str = "argument", **values: float) -> tuple[float, ...]:
+    """:func:`check_probability` of each keyword (``hdi_prob=…, prior_h0=…, threshold=…``), in order."""
+    return tuple(check_probability(name, v, source) for name, v in values.items())
+
+
 def check_probability(name: str, value: float, source: str = "argument") -> float:
     """``value`` as a float in the open interval (0, 1), else ParameterError naming ``name``."""
     try:

@@ -26,7 +26,7 @@ import numpy as np
 from scipy import special
 
 from bayesval.errors import BayesvalError, ParameterError
-from bayesval.hypothesis._inputs import as_eps, check_probability
+from bayesval.hypothesis._inputs import as_eps, check_count, check_probabilities
 from bayesval.hypothesis.decisions import DEFAULT_THRESHOLD
 from bayesval.hypothesis.functionals import (
     DEFAULT_PRIOR_DRAWS,
@@ -133,11 +133,9 @@ def averaged_functional(y, functional: str | Functional, eps: float, *, k: int =
     f = parse_functional(functional, source)
     y = checked_data(y, source)
     eps = as_eps(eps, source)
-    hdi_prob = check_probability("hdi_prob", hdi_prob, source)
-    prior_h0 = check_probability("prior_h0", prior_h0, source)
-    threshold = check_probability("threshold", threshold, source)
-    if not (isinstance(k, int | np.integer) and k >= 1):
-        raise ParameterError("k", k, "must be an integer ≥ 1", source)
+    hdi_prob, prior_h0, threshold = check_probabilities(source, hdi_prob=hdi_prob, prior_h0=prior_h0,
+                                                        threshold=threshold)
+    k = check_count("k", k, 1, source)
     if f.kind == "location":
         raise ParameterError("functional", "location", "θ_l means a different parameter in each family "
                              "(mean, mode, bound, …) and cannot be averaged; average mean, median, "

@@ -35,7 +35,7 @@ import numpy as np
 from scipy import optimize, special, stats
 
 from bayesval.errors import ParameterError
-from bayesval.hypothesis._inputs import as_eps, check_probability
+from bayesval.hypothesis._inputs import as_eps, check_count, check_probabilities
 from bayesval.hypothesis.decisions import DEFAULT_THRESHOLD
 from bayesval.hypothesis.functionals import (
     Functional,
@@ -153,11 +153,9 @@ def bootstrap_functional(y, functional: str | Functional, eps: float, *, draws: 
     f = parse_functional(functional, source)
     y = checked_data(y, source)
     eps = as_eps(eps, source)
-    hdi_prob = check_probability("hdi_prob", hdi_prob, source)
-    prior_h0 = check_probability("prior_h0", prior_h0, source)
-    threshold = check_probability("threshold", threshold, source)
-    if not (isinstance(draws, int | np.integer) and draws >= 100):
-        raise ParameterError("draws", draws, "must be an integer ≥ 100", source)
+    hdi_prob, prior_h0, threshold = check_probabilities(source, hdi_prob=hdi_prob, prior_h0=prior_h0,
+                                                        threshold=threshold)
+    draws = check_count("draws", draws, 100, source)
     if f.kind == "location":
         raise ParameterError("functional", "location", "θ_l is a parameter of a likelihood family; "
                              "family-free inference needs mean, median, quantile:q or coverage", source)

@@ -48,7 +48,7 @@ from typing import Literal
 import numpy as np
 
 from bayesval.errors import ParameterError
-from bayesval.hypothesis._inputs import as_data, as_eps, as_family, check_probability
+from bayesval.hypothesis._inputs import as_data, as_eps, as_family, check_probabilities
 from bayesval.hypothesis.decisions import DEFAULT_THRESHOLD, Decision, decide, interval_decision
 from bayesval.hypothesis.evidence import confidence
 from bayesval.hypothesis.hdi import hdi_of_draws
@@ -574,9 +574,8 @@ def family_functional(y, family: Family | str, functional: str | Functional, eps
     fam = as_family(family)
     y = checked_data(y, source)
     eps = as_eps(eps, source)
-    hdi_prob = check_probability("hdi_prob", hdi_prob, source)
-    prior_h0 = check_probability("prior_h0", prior_h0, source)
-    threshold = check_probability("threshold", threshold, source)
+    hdi_prob, prior_h0, threshold = check_probabilities(source, hdi_prob=hdi_prob, prior_h0=prior_h0,
+                                                        threshold=threshold)
     if parameterisation not in ("location", "mean"):
         raise ParameterError("parameterisation", parameterisation, "must be 'location' or 'mean'", source)
     if is_point_mass(y):

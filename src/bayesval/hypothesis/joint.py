@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bayesval.errors import ParameterError
-from bayesval.hypothesis._inputs import as_eps, check_probability
+from bayesval.hypothesis._inputs import as_eps, check_count, check_probability
 from bayesval.hypothesis.bootstrap import CHUNK, NO_PRIOR
 from bayesval.hypothesis.decisions import DEFAULT_THRESHOLD, Decision, decide
 from bayesval.hypothesis.functionals import Functional, H0Probability, parse_functional
@@ -134,8 +134,7 @@ def joint_hypothesis(y, functionals: str | Functional | Sequence[str | Functiona
             raise ParameterError("functional", "location", "θ_l is a parameter of one family; a joint test "
                                  "is family-free: mean, median, quantile:Q or coverage", source)
     threshold = check_probability("threshold", threshold, source)
-    if not (isinstance(draws, int | np.integer) and draws >= 100):
-        raise ParameterError("draws", draws, "must be an integer ≥ 100", source)
+    draws = check_count("draws", draws, 100, source)
     rng = np.random.default_rng(random_seed)
     stats_, levels = _statistics(fs, y, eps_list)
     in_each = np.zeros(m)

@@ -22,7 +22,7 @@ import dataclasses
 import numpy as np
 
 from bayesval.errors import ParameterError
-from bayesval.hypothesis._inputs import as_eps, check_probability
+from bayesval.hypothesis._inputs import as_eps, check_count, check_probabilities
 from bayesval.hypothesis.bootstrap import DEFAULT_DRAWS, bayesian_bootstrap
 from bayesval.hypothesis.decisions import DEFAULT_THRESHOLD
 from bayesval.hypothesis.functionals import (
@@ -72,10 +72,8 @@ def two_sample_hypothesis(a, m, functional: str | Functional, eps: float, *, fam
     a = checked_data(a, source)
     m = checked_data(m, against_source)
     eps = as_eps(eps, source)
-    hdi_prob = check_probability("hdi_prob", hdi_prob, source)
-    threshold = check_probability("threshold", threshold, source)
-    if not (isinstance(draws, int | np.integer) and draws >= 100):
-        raise ParameterError("draws", draws, "must be an integer ≥ 100", source)
+    hdi_prob, threshold = check_probabilities(source, hdi_prob=hdi_prob, threshold=threshold)
+    draws = check_count("draws", draws, 100, source)
     seeds = np.random.SeedSequence(random_seed).generate_state(2)
     fa = group_draws(a, f, family, int(draws), int(seeds[0]), source)
     fm = group_draws(m, f, family, int(draws), int(seeds[1]), against_source)
