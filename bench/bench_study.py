@@ -1,4 +1,9 @@
-"""`bayesval demo` in a fresh process: wall time with its stage breakdown (target ≤ 20 s, 2 cores).
+"""`bayesval demo` in a fresh process: wall time with its stage breakdown, 2 cores.
+
+* the thesis's own study, ``bayesval demo --thesis`` (3 test cases × 8 metrics, the study the
+  restructuring was timed on): target ≤ 20 s;
+* the default demo, calibration first and then 4 test cases: target ≤ 50 s (the 20 s of the
+  validation plus the 30 s the calibration may take).
 
 Baselines measured in the same run, each in a fresh process:
 
@@ -27,6 +32,7 @@ import time
 from pathlib import Path
 
 TARGET_SECONDS = 20.0
+CALIBRATED_TARGET_SECONDS = 50.0
 MEMORY_LIMIT_MB = 1536.0
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -79,8 +85,9 @@ def main() -> dict:
         t = time.perf_counter()
         subprocess.run([*_bayesval(), "--help"], check=True, capture_output=True)
         startup = time.perf_counter() - t
-        wall, doc, peak = run_demo(_bayesval(), out / "pool")
-        wall_serial, doc_serial, _ = run_demo(_bayesval(), out / "in_process", ("-j", "0"))
+        wall, doc, peak = run_demo(_bayesval(), out / "pool", ("--thesis",))
+        wall_serial, doc_serial, _ = run_demo(_bayesval(), out / "in_process", ("--thesis", "-j", "0"))
+        cal_wall, cal_doc, cal_peak = run_demo(_bayesval(), out / "calibrated")
         stages = doc["run"]["wall_seconds"]
         result = {
             "samples": doc["study"]["samples"],
@@ -97,6 +104,16 @@ def main() -> dict:
             "decisions": {tc: v["decision"] for tc, v in doc["test_cases"].items()},
             "same_decisions_in_process": all(doc_serial["test_cases"][tc]["decision"] == v["decision"]
                                              for tc, v in doc["test_cases"].items()),
+            "calibrated_demo": {
+                "wall_seconds": cal_wall,
+                "peak_memory_mb": cal_peak,
+                "stages_seconds": {k: v for k, v in sorted(cal_doc["run"]["wall_seconds"].items())
+                                   if "." not in k},
+                "target_seconds": CALIBRATED_TARGET_SECONDS,
+                "within_target": cal_wall <= CALIBRATED_TARGET_SECONDS,
+                "over_thesis_demo": cal_wall / wall,
+                "decisions": {tc: v["decision"] for tc, v in cal_doc["test_cases"].items()},
+            },
         }
         rev = os.environ.get("BENCH_STUDY_BASELINE") or baseline_revision()
         if rev and rev != "none":
