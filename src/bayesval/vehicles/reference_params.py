@@ -198,8 +198,9 @@ class ReferenceParams:
         return d
 
     # ----------------------------------------------------------------------------------------------
-    def static_axle_loads(self, payload_fraction, payload_position=None) -> np.ndarray:
-        """Static axle loads [N], shape (..., 5) in axle order 11, 12, 21, 22, 23.
+    def static_axle_loads(self, payload_fraction, payload_position=None, lc12=None) -> np.ndarray:
+        """Static axle loads [N], shape (..., 5) in axle order 11, 12, 21, 22, 23; ``payload_position``
+        and the fifth wheel's ``lc12`` [m] default to the parameters' values.
 
         Equilibrium of the semitrailer (vertical forces and pitch moment about the king pin) with
         equal load sharing in the tridem (a load-equalising suspension, so its resultant acts at the
@@ -215,13 +216,14 @@ class ReferenceParams:
         f5 = w2 * (x_cg2 + self.l22) / (self.lc21 + self.l22)
         f_tridem = (w2 - f5) / 3.0
         w1 = self.m1 * G
-        f11 = (w1 * self.l12 + f5 * (self.l12 - self.lc12)) / (self.l11 + self.l12)
+        lc12 = self.lc12 if lc12 is None else np.asarray(lc12, float)
+        f11 = (w1 * self.l12 + f5 * (self.l12 - lc12)) / (self.l11 + self.l12)
         f12 = w1 + f5 - f11
         return np.stack(np.broadcast_arrays(f11, f12, f_tridem, f_tridem, f_tridem), axis=-1)
 
-    def fifth_wheel_load(self, payload_fraction, payload_position=None) -> np.ndarray:
+    def fifth_wheel_load(self, payload_fraction, payload_position=None, lc12=None) -> np.ndarray:
         """Static vertical king-pin load [N] (semitrailer weight minus its tridem loads)."""
-        fz = self.static_axle_loads(payload_fraction, payload_position)
+        fz = self.static_axle_loads(payload_fraction, payload_position, lc12)
         w2 = (self.m2 + np.asarray(payload_fraction, float) * self.payload_max) * G
         return w2 - fz[..., 2:].sum(-1)
 

@@ -367,15 +367,17 @@ def rhs_work_nb(x, delta, vref, P, tp, flags, dx, aux, work):
 @njit(cache=True, error_model="numpy")
 def _write(out, i, k, x, delta, aux, p, geo):
     """Store the outputs of sample ``i`` at grid point ``k``; ``p`` its parameter row, ``geo`` =
-    (l11, lc12, lc21, l23)."""
+    (l11, lc12, lc21, l23); the fifth wheel's position is the sample's (``p[GB + G_LC12]``), which a
+    study may draw."""
     psi1 = x[IPSI]
     psi2 = psi1 - x[ITH]
     c1 = cos_nb(psi1)
     s1 = sin_nb(psi1)
     c2 = cos_nb(psi2)
     s2 = sin_nb(psi2)
-    hx = x[IX] - geo[1] * c1
-    hy = x[IY] - geo[1] * s1
+    lc12 = p[GB + G_LC12]
+    hx = x[IX] - lc12 * c1
+    hy = x[IY] - lc12 * s1
     out[0, i, k] = delta
     out[1, i, k] = x[IU1]
     out[2, i, k] = x[IR1]
@@ -454,10 +456,11 @@ def simulate_batch_nb(P, x0, steer_half, dt, vref, tp, flags, geo, out, fail_cod
     """RK4 (:func:`bayesval.vehicles.integration.make_rk4`) over all samples (``prange``);
     ``steer_half`` holds delta on the stage grid t = 0, dt/2, dt, …; fail_code, fail_step (n,)
     receive the failure flags, ``events`` (n, N_EVENTS) the first grid points of the layout's
-    ``EV_*`` events (-1: none; initialise it so)."""
+    ``EV_*`` events (-1: none; initialise it so); ``vref`` (n,) is each sample's target speed [m/s]."""
     for i in prange(P.shape[0]):
         ii = np.int64(i)  # prange indices are unsigned; mixing with signed ints would give floats
-        code, step = _integrate_one(ii, x0[ii], P[ii], steer_half, dt, vref, tp, flags, geo, out, events)
+        code, step = _integrate_one(ii, x0[ii], P[ii], steer_half, dt, vref[ii], tp, flags, geo, out,
+                                    events)
         if code != 0:
             fail_code[ii] = code
             fail_step[ii] = step

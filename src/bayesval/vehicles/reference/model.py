@@ -42,13 +42,17 @@ from bayesval.vehicles.reference_params import ReferenceParams
 class ReferenceModel:
     """Open reference tractor-semitrailer model (fulfils :class:`bayesval.vehicles.protocol.ReferenceModel`).
 
-    Per-sample parameters (``uncertain``): ``payload_fraction`` p ∈ [0, 1] (0–24 t on the
-    semitrailer), ``mu_road`` [-], ``payload_cog_height`` [m] and ``payload_position`` [m behind the
-    king pin]; names not given take the value of ``params``.
+    Per-sample parameters (``uncertain``, :data:`SAMPLE_PARAMETERS`): ``payload_fraction`` p ∈ [0, 1]
+    (0–24 t on the semitrailer), ``mu_road`` [-], ``payload_cog_height`` [m], ``payload_position``
+    [m behind the king pin], ``cornering_stiffness_scale`` [-] (every tyre's cornering stiffness times
+    this factor: a tyre set's manufacturing spread), ``speed`` [m/s] (the manoeuvre's target speed) and
+    ``lc12`` [m] (fifth wheel behind O1, the abstract model's parameter of the same name); names not
+    given take the value of ``params`` (``speed``: the manoeuvre's, ``cornering_stiffness_scale``: 1).
     """
 
     uncertain: frozenset[str] = frozenset({"payload_fraction", "mu_road", "payload_cog_height",
-                                           "payload_position"})
+                                           "payload_position", "cornering_stiffness_scale", "speed",
+                                           "lc12"})
 
     def __init__(self, params: ReferenceParams | None = None) -> None:
         self.params = params or ReferenceParams()
@@ -59,7 +63,8 @@ class ReferenceModel:
         self._geo = np.array([p.l11, p.lc12, p.lc21, p.l23])
 
     # ---------------------------------------------------------------------------- sample handling
-    def _check_samples(self, samples: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _check_samples(self, samples: dict[str, np.ndarray], speed: float = math.nan
+                       ) -> dict[str, np.ndarray]:
         if not isinstance(samples, dict) or not samples:
             raise ParameterError("samples", samples, f"need a dict with some of {sorted(self.uncertain)}")
         out: dict[str, np.ndarray] = {}
@@ -83,29 +88,36 @@ class ReferenceModel:
                   "mu_road": (1e-3, math.inf, "must be > 0"),
                   "payload_cog_height": (1e-3, math.inf, "must be > 0 [m]"),
                   "payload_position": (0.0, p.lc21 + p.l22 - 1e-3,
-                                       f"must lie in [0, {p.lc21 + p.l22}) m behind the king pin")}
+                                       f"must lie in [0, {p.lc21 + p.l22}) m behind the king pin"),
+                  "cornering_stiffness_scale": (1e-3, math.inf, "must be > 0"),
+                  "speed": (1e-3, math.inf, "must be > 0 [m/s]"),
+                  "lc12": (1e-3, p.l12 - 1e-3, f"must lie in (0, {p.l12}) m: behind O1, ahead of the "
+                           "drive axle")}
         for name, a in out.items():
             lo, hi, why = limits[name]
             bad = np.flatnonzero((a < lo) | (a > hi))
             if bad.size:
                 raise ParameterError(f"{name}[{bad[0]}]", float(a[bad[0]]), why, "samples")
+        defaults = {"payload_fraction": 0.0, "cornering_stiffness_scale": 1.0, "speed": speed}
         for name in self.uncertain:
             if name not in out:
-                default = 0.0 if name == "payload_fraction" else getattr(p, name)
-                out[name] = np.full(n, float(default))
+                out[name] = np.full(n, float(defaults[name] if name in defaults else getattr(p, name)))
         return out
 
-    def sample_parameters(self, samples: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Per-sample parameter matrix (n, NP) for the compiled kernel, and per-sample outputs."""
-        return parameter_rows(self.params, self._lky, self._check_samples(samples))
+    def sample_parameters(self, samples: dict[str, np.ndarray], speed: float = math.nan
+                          ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Per-sample parameter matrix (n, NP) for the compiled kernel, and per-sample outputs;
+        ``speed`` [m/s] is the target speed of samples that do not give one (the manoeuvre's)."""
+        return parameter_rows(self.params, self._lky, self._check_samples(samples, speed))
 
-    def initial_state(self, P: np.ndarray, vref: float) -> np.ndarray:
-        """Straight running at the P controller's equilibrium speed (drive force = resistances)."""
+    def initial_state(self, P: np.ndarray, vref) -> np.ndarray:
+        """Straight running at the P controller's equilibrium speed (drive force = resistances);
+        ``vref`` [m/s]: the target speed, one for all samples or one per sample."""
         n = P.shape[0]
         p = self.params
         w = P[:, GB + G_MTOT] * G
         kgain = P[:, GB + G_KSPEED] * P[:, GB + G_MTOT]
-        u = np.full(n, float(vref))
+        u = np.broadcast_to(np.asarray(vref, float), (n,)).copy()
         if p.speed_gain > 0:
             for _ in range(20):
                 u = vref - (p.rolling_resistance * w + P[:, GB + G_DRAG] * u * u) / kgain
@@ -118,17 +130,18 @@ class ReferenceModel:
                  dt: float = DEFAULT_DT) -> xr.Dataset:
         """Simulate every sample of ``samples`` through ``manoeuvre`` on the grid of ``dt`` [s]."""
         t = manoeuvre.time_grid(dt)
-        P, per_sample = self.sample_parameters(samples)
+        P, per_sample = self.sample_parameters(samples, float(manoeuvre.speed))
+        vref = np.ascontiguousarray(per_sample["speed"])
         n = P.shape[0]
         # the stage grid as linspace: integration.stage_times(t) differs from it in the last bit at some
         # midpoints, which would move the reference's numbers (and tiny d by up to ~1e-9 relative)
         steer_half = steer_on_stage_grid(manoeuvre, np.linspace(0.0, t[-1], 2 * (t.size - 1) + 1))
-        x0 = self.initial_state(P, manoeuvre.speed)
+        x0 = self.initial_state(P, vref)
         out = np.empty((N_OUT, n, t.size))
         fail_code = np.zeros(n, np.int64)
         fail_step = np.full(n, -1, np.int64)
         events = np.full((n, N_EVENTS), -1, np.int64)
-        simulate_batch_nb(P, x0, steer_half, float(dt), float(manoeuvre.speed), self._tp, self._flags,
+        simulate_batch_nb(P, x0, steer_half, float(dt), vref, self._tp, self._flags,
                           self._geo, out, fail_code, fail_step, events)
         fail_time = fail_step * float(dt)
         lift_step = events[:, EV_WHEEL_LIFT]
@@ -147,7 +160,8 @@ class ReferenceModel:
                                     for k, v in self.params.as_dict().items()}})
         units = {"m_add1": "kg", "m_add2": "kg", "payload_mass": "kg", "fz_fifth_wheel": "N",
                  "payload_fraction": "1", "mu_road": "1", "payload_cog_height": "m",
-                 "payload_position": "m", **{f"ccy_{a}": "1/rad" for a in AXLES}}
+                 "payload_position": "m", "cornering_stiffness_scale": "1", "speed": "m/s", "lc12": "m",
+                 **{f"ccy_{a}": "1/rad" for a in AXLES}}
         # one update: assigning variables one by one re-aligns the Dataset every time
         ds.update({name: ("sample", np.asarray(values, float), {"units": units[name]})
                    for name, values in per_sample.items()})
@@ -163,10 +177,11 @@ class ReferenceModel:
     def rhs_callable(self, sample: dict[str, float], manoeuvre: Manoeuvre):
         """Per-sample right-hand side ``f(t, x)`` and initial state, the same compiled physics as
         :meth:`simulate` (for adaptive reference integrations, e.g. ``scipy.integrate.solve_ivp``)."""
-        P, _ = self.sample_parameters({k: np.atleast_1d(v) for k, v in sample.items()})
+        P, per_sample = self.sample_parameters({k: np.atleast_1d(v) for k, v in sample.items()},
+                                               float(manoeuvre.speed))
         row = np.ascontiguousarray(P[0])
-        x0 = self.initial_state(P, manoeuvre.speed)[0]
-        vref = float(manoeuvre.speed)
+        vref = float(per_sample["speed"][0])
+        x0 = self.initial_state(P, vref)[0]
         tp, flags = self._tp, self._flags
         aux = np.empty(N_AUX)
 

@@ -56,13 +56,16 @@ def parameter_rows(p: ReferenceParams, lky: np.ndarray, s: dict[str, np.ndarray]
     payload mass, fifth-wheel load, axle cornering coefficients, the sample values).
 
     ``lky`` (5,): the axles' cornering-stiffness scales (:meth:`ReferenceParams.ky_scales`);
-    ``s``: every uncertain parameter by name, (n,) each, already checked.
+    ``s``: every uncertain parameter by name, (n,) each, already checked. The tyres' calibrated
+    cornering-stiffness scales ``lky`` are multiplied by the sample's ``cornering_stiffness_scale``;
+    the fifth wheel sits at the sample's ``lc12`` behind O1.
     """
     n = s["payload_fraction"].size
     mp = s["payload_fraction"] * p.payload_max
     xp = p.lc21 - s["payload_position"]
     hp = s["payload_cog_height"]
-    fz = p.static_axle_loads(s["payload_fraction"], s["payload_position"])    # (n, 5)
+    lc12 = s["lc12"]
+    fz = p.static_axle_loads(s["payload_fraction"], s["payload_position"], lc12)    # (n, 5)
     P = np.zeros((n, NP))
 
     # tractor mass properties
@@ -108,12 +111,12 @@ def parameter_rows(p: ReferenceParams, lky: np.ndarray, s: dict[str, np.ndarray]
             Minv[:] = np.linalg.inv(M)
         b = UB + i * NU
         P[:, b:b + 16] = Minv.reshape(n, 16)
-        A = np.zeros((2, 4))              # hitch velocity = A (u, v, r, phi') in the unit frame
-        A[0, 0] = 1.0
-        A[1, 1] = 1.0
-        A[1, 2] = -p.lc12 if i == 0 else p.lc21
-        A[1, 3] = -d
-        E = Minv @ A.T                    # (n, 4, 2)
+        A = np.zeros((n, 2, 4))           # hitch velocity = A (u, v, r, phi') in the unit frame
+        A[:, 0, 0] = 1.0
+        A[:, 1, 1] = 1.0
+        A[:, 1, 2] = -lc12 if i == 0 else p.lc21
+        A[:, 1, 3] = -d
+        E = Minv @ A.transpose(0, 2, 1)   # (n, 4, 2)
         K = A @ E                         # (n, 2, 2)
         P[:, b + U_E:b + U_E + 8] = E.reshape(n, 8)
         P[:, b + U_K] = K[:, 0, 0]
@@ -136,10 +139,11 @@ def parameter_rows(p: ReferenceParams, lky: np.ndarray, s: dict[str, np.ndarray]
     for j in range(5):
         a = AB + j * NA
         nside = p.TYRES_PER_SIDE[j]
-        ky = cornering_stiffness(fz[:, j] / (2 * nside), p.tyre, lky=lky[j])
+        scale = s["cornering_stiffness_scale"]     # Ky is linear in LKY (MF 5.2, Eq. 4.E25)
+        ky = cornering_stiffness(fz[:, j] / (2 * nside), p.tyre, lky=lky[j]) * scale
         P[:, a + A_FZ] = fz[:, j]
         P[:, a + A_KY] = ky
-        P[:, a + A_LKY] = lky[j]
+        P[:, a + A_LKY] = lky[j] * scale
         P[:, a + A_X] = xs[j]
         P[:, a + A_HALF] = 0.5 * tracks[j]
         P[:, a + A_N] = nside
@@ -152,7 +156,7 @@ def parameter_rows(p: ReferenceParams, lky: np.ndarray, s: dict[str, np.ndarray]
     m_tot = p.m1 + p.m2 + mp
     P[:, GB + G_LMU] = s["mu_road"] / p.tyre.PDY1
     P[:, GB + G_MTOT] = m_tot
-    P[:, GB + G_LC12] = p.lc12
+    P[:, GB + G_LC12] = lc12
     P[:, GB + G_LC21] = p.lc21
     P[:, GB + G_K5] = 0.0 if p.rigid_roll else p.k_roll_fifth
     P[:, GB + G_C5] = 0.0 if p.rigid_roll else p.c_roll_fifth
@@ -167,7 +171,7 @@ def parameter_rows(p: ReferenceParams, lky: np.ndarray, s: dict[str, np.ndarray]
         "m_add1": (fz[:, :2].sum(1) - fz0[:2].sum()) / G,
         "m_add2": (fz[:, 2:].sum(1) - fz0[2:].sum()) / G,
         "payload_mass": mp,
-        "fz_fifth_wheel": p.fifth_wheel_load(s["payload_fraction"], s["payload_position"]),
+        "fz_fifth_wheel": p.fifth_wheel_load(s["payload_fraction"], s["payload_position"], lc12),
         **{f"ccy_{a}": ccy[:, j] for j, a in enumerate(AXLES)},
         **{name: s[name] for name in sorted(s)},
     }
