@@ -10,6 +10,7 @@ from bayesval.cli import (  # noqa: F401  (register)
     fit,
     metrics,
     run,
+    sensitivity,
     simulate,
     test,
 )
