@@ -57,6 +57,7 @@ def run_dir(tmp_path_factory) -> Path:
         "300",
         "--tune",
         "300",
+        "--validity-domain",
     ]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output + repr(res.exception)
@@ -76,6 +77,19 @@ def test_outputs_exist(run_dir, doc):
     assert doc["study"]["samples"] == N
     for stage in ("campaign", "analysis", "report", "total"):
         assert doc["run"]["wall_seconds"][stage] > 0
+
+
+def test_validity_domain_is_in_results_and_report(run_dir, doc):
+    for name, tc in doc["test_cases"].items():
+        for metric in METRICS:
+            dom = tc["validity_domain"][metric]
+            assert dom["method"].startswith("root finding")
+            for lo, hi in dom["intervals"]["payload_fraction"]:
+                assert 0.0 <= lo < hi <= 1.0
+            total = sum(hi - lo for lo, hi in dom["intervals"]["payload_fraction"])
+            assert abs(dom["valid_share"] - total) < 1e-12   # U(0, 1): the share is the length
+        assert f"{name} is valid" in (run_dir / "report.html").read_text()
+    assert doc["run"]["wall_seconds"]["validity_domain"] > 0
 
 
 def test_every_metric_is_analysed_with_all_sections(doc):

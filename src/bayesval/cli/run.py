@@ -88,6 +88,9 @@ def run(
     prior_sensitivity: PriorSensitivity = False,
     analysis_workers: AnalysisWorkers = None,
     progress: ShowProgress = True,
+    validity_domain: Annotated[bool, typer.Option(
+        "--validity-domain", help="Also the intervals of the (one) uncertain parameter where d <= eps, per "
+        "test case and metric, by root finding on the models.")] = False,
 ) -> None:
     """Run a validation study end to end: campaign, likelihoods, hypothesis tests, report."""
     from bayesval.campaign import load_study
@@ -98,4 +101,5 @@ def run(
                                functional=functional, coverage=coverage, family=family, priors=priors,
                                prior_sensitivity=prior_sensitivity or None)   # else the study file's
     run_and_print(loaded, out, options=options, progress=progress, samples=samples, workers=workers,
-                  scheduler=scheduler, resume=resume, analysis_workers=analysis_workers)
+                  scheduler=scheduler, resume=resume, analysis_workers=analysis_workers,
+                  validity_domain=validity_domain)

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from bayesval.parallel import InProcessExecutor
 from bayesval.report import figures, tables
+from bayesval.report.sensitivity import validity_figure, validity_html
 
 if TYPE_CHECKING:
     from bayesval.study.records import StudyResult, TestCaseRecord
@@ -92,6 +93,8 @@ def _figures_for_test_case(case: TestCaseRecord, prior_h0: float,
     }
     if covariate:
         out["d_vs_x"] = (figures.d_vs_covariate, (dvx, covariate))
+    if case.validity_domain:
+        out["validity_domain"] = validity_figure(case)
     return out
 
 
@@ -271,6 +274,8 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
         beside = tables.beside_table(case)
         if beside.rows:
             parts.append(tables.to_html(beside))
+        if case.validity_domain:
+            parts.append(validity_html(name, case, fig.get("validity_domain")))
         if "d_vs_x" in fig:
             parts.append(f"<h3>d against {html.escape(covariate)} with the limit ε: what the samples "
                          "say</h3>")

@@ -3,11 +3,13 @@ as :mod:`bayesval.report.figures`).
 
 - :func:`sensitivity_bars`: per test case and metric, the Sobol' indices of d (ST bars with their
   bootstrap interval, S1 as a dot with its interval) or Morris mu* with its interval, per parameter;
-- :func:`validity_curves`: d against one uncertain parameter with ε and the intervals where d ≤ ε.
+- :func:`validity_curves`: d against one uncertain parameter with ε and the intervals where d ≤ ε;
+  :func:`sentence` and :func:`validity_html` put a test case's validity domain in words.
 """
 
 from __future__ import annotations
 
+import html
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -15,7 +17,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from bayesval.report.figures import COLOURS, _grid, _no_data, _png, _styled, _window
+from bayesval.report.figures import COLOURS, _grid, _no_data, _png, _styled, _window, png_data_uri
 
 
 def sensitivity_bars(indices: Mapping[str, Mapping[str, Mapping[str, Any]]], method: str = "sobol") -> bytes:
@@ -86,3 +88,57 @@ def _curves_figure(items: Sequence[dict[str, Any]], parameter: str):
         ax.set_ylim(*_window(min(float(d[ok].min()), eps), max(float(d[ok].max()), eps)))
     g.key(key)
     return g.fig
+
+
+def sentence(tc: str, parameter: str, domain: Mapping[str, Mapping[str, Any]], labels: Mapping[str, str]
+             | None = None) -> str:
+    """"TC1 is valid for payload_fraction in [0, 0.63] on the off-tracking; for all other metrics over
+    the whole range" — one sentence of a test case's validity domain (``labels``: metric names)."""
+    labels = labels or {}
+    whole, nowhere, partly = [], [], []
+    for m, v in domain.items():
+        iv = v["intervals"][parameter]
+        lo, hi = v["range"]
+        if len(iv) == 1 and iv[0][0] == lo and iv[0][1] == hi:
+            whole.append(m)
+        elif not iv:
+            nowhere.append(m)
+        else:
+            text = " ∪ ".join(f"[{a:.3g}, {b:.3g}]" for a, b in iv)
+            partly.append(f"for {parameter} in {text} on {labels.get(m, m)}")
+    parts = list(partly)
+    if nowhere:
+        parts.append("nowhere in the range on " + ", ".join(labels.get(m, m) for m in nowhere))
+    if whole:
+        everything = not partly and not nowhere
+        parts.append(("for every metric" if everything else "for all other metrics" if len(whole) > 1
+                      or not (partly or nowhere) else f"on {labels.get(whole[0], whole[0])}")
+                     + " over the whole range")
+    return f"{tc} is valid " + "; ".join(parts) + "."
+
+
+def validity_figure(case) -> tuple:
+    """(figure function, arguments) of a test case's validity domain (its ``validity_domain`` record)."""
+    items = []
+    parameter = ""
+    for key, dom in case.validity_domain.items():
+        parameter = next(iter(dom["intervals"]))
+        x, d = dom["curve"]
+        items.append({"label": case.metrics[key].label if key in case.metrics else key, "x": x, "d": d,
+                      "eps": dom["epsilon"], "intervals": dom["intervals"][parameter]})
+    return validity_curves, (items, parameter)
+
+
+def validity_html(name: str, case, png: bytes | None) -> str:
+    """The validity-domain part of a test case's section: its sentence, the method, the figure."""
+    doms = case.validity_domain
+    parameter = next(iter(next(iter(doms.values()))["intervals"]))
+    labels = {k: m.label for k, m in case.metrics.items()}
+    method = next(iter(doms.values()))["method"]
+    out = [f"<h3>Validity domain: where d ≤ ε in {html.escape(parameter)}</h3>",
+           f'<p class="verdict">{html.escape(sentence(name, parameter, doms, labels))}</p>',
+           f"<p>{html.escape(method)}; the curves are the models' d on the grid, shaded where d ≤ ε.</p>"]
+    if png is not None:
+        out.append(f'<img alt="{html.escape(name)} d against {html.escape(parameter)} with the validity '
+                   f'domain" src="{png_data_uri(png)}">')
+    return "".join(out)

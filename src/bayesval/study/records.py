@@ -375,6 +375,8 @@ class TestCaseRecord:
     #: P(every included metric's H0 | d), family-free on the same samples (shown beside the decision)
     joint: JointResult | None = None
     joint_reason: str | None = None                                            # why there is none
+    #: where d ≤ ε in the uncertain parameter, per metric (:mod:`bayesval.study.validity_domain`)
+    validity_domain: dict[str, dict] | None = None
 
     @property
     def included_metrics(self) -> list[str]:

@@ -139,6 +139,9 @@ def document(result: StudyResult) -> dict[str, Any]:
                 "joint": tc.joint.to_dict() if tc.joint is not None else None,
                 "joint_reason": tc.joint_reason,
                 "metrics": {k: metric_document(m) for k, m in tc.metrics.items()},
+                **({"validity_domain": {k: {f: v for f, v in dom.items() if f != "curve"}
+                                        for k, dom in tc.validity_domain.items()}}
+                   if tc.validity_domain is not None else {}),
             }
             for name, tc in result.test_cases.items()
         },

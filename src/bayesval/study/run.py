@@ -132,6 +132,7 @@ def run_study(
     report: bool = True,
     analysis_workers: int | None = None,
     calibration: Any = None,
+    validity_domain: bool = False,
 ) -> StudyResult:
     """Run the whole study and write ``results.json``, the InferenceData files and ``report.html``.
 
@@ -155,6 +156,10 @@ def run_study(
         The :class:`bayesval.calibration.CalibrationResult` ``study`` was calibrated by
         (:func:`calibrate_study`): recorded in ``results.json`` and the report, and its stage time
         counted as ``calibration`` in the timings and the total.
+    validity_domain:
+        Also find, by root finding on the models, the intervals of the (one) uncertain parameter where
+        d ≤ ε per test case and metric (:mod:`bayesval.study.validity_domain`; about 3 s for the
+        default study, timed as ``validity_domain``).
     """
     from bayesval.campaign import load_study, run_campaign
 
@@ -191,6 +196,15 @@ def run_study(
         timings["analysis_start"] = time.perf_counter() - t  # imports and worker start-up
         cases = analyse_campaign(campaign, info, out, options=options, progress=progress, timings=timings,
                                  executor=pool)
+        if validity_domain:
+            from bayesval.study.validity_domain import study_validity_domain
+
+            t_vd = time.perf_counter()
+            progress.start("validity domain", None)
+            for name, domain in study_validity_domain(study).items():
+                cases[name].validity_domain = domain
+            timings["validity_domain"] = time.perf_counter() - t_vd
+            progress.finish("validity domain", timings["validity_domain"])
         result = StudyResult(
             info=info,
             test_cases=cases,
