@@ -90,6 +90,11 @@ BAD_VALUES = {
         (["{study}", "--out", "{tmp}/r2", "--samples", "0", "--no-progress"], ["samples", "0"]),
         (["{study}", "--out", "{plain}/r"], ["--out", "plain.txt"]),
     ],
+    "sensitivity": [
+        (["{study}", "--out", "{tmp}/s1", "--method", "fast"], ["method", "fast", "sobol"]),
+        (["{study}", "--out", "{tmp}/s2", "--samples", "100"], ["samples", "100", "power of 2"]),
+        (["{study}", "--out", "{plain}/s"], ["--out", "plain.txt", "not a folder"]),
+    ],
     "simulate": [
         (["--model", "bicycle", "--out", "{tmp}/x.csv"], ["--model", "bicycle"]),
         (["--model", "abstract", "--out", "{missing}/run.csv"],
@@ -185,7 +190,8 @@ def test_the_same_option_has_the_same_flags_on_every_command():
               "--analysis-workers": "-j"}
     for long, short in shorts.items():
         assert all(short in v for v in seen[long].values()), long
-    assert set(seen["--out"]) == {"calibrate", "campaign", "demo", "export-fmu", "run", "simulate"}
+    assert set(seen["--out"]) == {"calibrate", "campaign", "demo", "export-fmu", "run", "sensitivity",
+                                  "simulate"}
     assert set(seen["--mc-method"]) == {"run", "test"}
     assert set(seen["--column"]) == {"fit", "test"}
     assert set(seen["--json"]) == {"fit", "metrics", "test"}
