@@ -43,6 +43,9 @@ BUILTIN_REFERENCE = "builtin"
 FMU_REFERENCE = "fmu"
 #: ``[reference] model`` of recorded runs (an index table of run files, :mod:`bayesval.campaign.recorded`).
 RECORDED_REFERENCE = "recorded"
+#: ``[reference] model`` of measured runs: a table of measured metric values
+#: (:mod:`bayesval.campaign.measured`); the abstract model's campaign is driven by the built-in reference
+MEASURED_REFERENCE = "measured"
 
 #: most Monte Carlo samples of a study (the thesis uses 1000; the campaign plans all of them at once)
 MAX_SAMPLES = 10_000_000
@@ -177,14 +180,16 @@ class ReferenceSpec(_Strict):
     step: float | None = Field(default=None, gt=0)
     index: str | None = Field(default=None, min_length=1)
     channels: dict[str, ChannelSpec] = Field(default_factory=dict)
+    # model = "measured": the CSV table of measured metric values per run, relative to the study file
+    runs: str | None = Field(default=None, min_length=1)
 
     @field_validator("model")
     @classmethod
     def _shape(cls, spec: str) -> str:
-        models = (BUILTIN_REFERENCE, FMU_REFERENCE, RECORDED_REFERENCE)
+        models = (BUILTIN_REFERENCE, FMU_REFERENCE, RECORDED_REFERENCE, MEASURED_REFERENCE)
         if spec not in models and not re.fullmatch(r".+:[A-Za-z_][A-Za-z0-9_]*", spec):
-            raise ValueError(f"expected {BUILTIN_REFERENCE!r}, {FMU_REFERENCE!r}, {RECORDED_REFERENCE!r} or "
-                             "'module:Class'")
+            raise ValueError(f"expected {BUILTIN_REFERENCE!r}, {FMU_REFERENCE!r}, {RECORDED_REFERENCE!r}, "
+                             f"{MEASURED_REFERENCE!r} or 'module:Class'")
         return spec
 
 
@@ -297,6 +302,7 @@ class Study:
         self._lines = lines or {}
         self._check()
         self._check_recorded()
+        self._check_measured()
 
     # -- error helpers
     def error(self, path: tuple, value: object, reason: str) -> StudyConfigError:
@@ -381,6 +387,27 @@ class Study:
             raise self.error(("samples",), self.spec.samples,
                              f"the index {self.recorded_index.path.name} lists {n} recorded runs; the "
                              f"samples are its rows: ask for at most {n} (or leave samples out)")
+
+    def _check_measured(self) -> None:
+        """Measured runs: the table is read and checked (:func:`bayesval.campaign.measured.read_measured`);
+        other kinds take no ``runs``."""
+        ref = self.spec.reference
+        if ref.model != MEASURED_REFERENCE:
+            if "runs" in ref.model_fields_set:
+                raise self.error(("reference", "runs"), ref.runs,
+                                 f"only for model = {MEASURED_REFERENCE!r} (measured runs)")
+            return
+        from bayesval.campaign.measured import read_measured
+
+        if ref.runs is None:
+            raise self.error(("reference", "runs"), None, "measured runs need a table (runs = \"runs.csv\", "
+                             "relative to the study file: a row per run, a column per metric)")
+        path = Path(ref.runs)
+        if not path.is_absolute() and self.base_dir is not None:
+            path = self.base_dir / path
+        if not path.is_file():
+            raise self.error(("reference", "runs"), ref.runs, f"no such table of measured runs {path}")
+        self.measured_runs = read_measured(path, self.metric_keys, tuple(self.spec.uncertain))
 
     def _check_metrics(self) -> None:
         try:

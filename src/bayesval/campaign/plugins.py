@@ -8,6 +8,8 @@ implementation model may be a high-order model, or driving data). ``[reference] 
 - ``"path/to/file.py:Class"``: the file is loaded by path (relative paths from the study file's folder);
 - ``"fmu"``: a Functional Mock-up Unit simulated with FMPy (:class:`bayesval.campaign.fmu.FmuReference`).
 - ``"recorded"``: recorded runs (:mod:`bayesval.campaign.recorded`), an index of run files and a channel map.
+- ``"measured"``: measured metric values (:mod:`bayesval.campaign.measured`); the campaign's runs are
+  those of the built-in model, which drives the abstract model at the sampled conditions.
 """
 
 from __future__ import annotations
@@ -18,7 +20,13 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from bayesval.campaign.config import BUILTIN_REFERENCE, FMU_REFERENCE, RECORDED_REFERENCE, Study
+from bayesval.campaign.config import (
+    BUILTIN_REFERENCE,
+    FMU_REFERENCE,
+    MEASURED_REFERENCE,
+    RECORDED_REFERENCE,
+    Study,
+)
 from bayesval.errors import ParameterError
 from bayesval.vehicles.protocol import ReferenceModel
 
@@ -60,7 +68,7 @@ def make_reference(study: Study) -> ReferenceModel:
     """Build the study's reference model and check it satisfies the protocol and the uncertain names."""
     ref_spec = study.spec.reference
     source = study.source
-    if ref_spec.model == BUILTIN_REFERENCE:
+    if ref_spec.model in (BUILTIN_REFERENCE, MEASURED_REFERENCE):  # measured: the built-in model drives
         from bayesval.vehicles.reference import ReferenceModel as Builtin
         from bayesval.vehicles.reference_params import ReferenceParams
 

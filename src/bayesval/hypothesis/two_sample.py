@@ -35,7 +35,11 @@ from bayesval.hypothesis.functionals import (
 )
 from bayesval.hypothesis.hdi import hdi_of_draws
 
-__all__ = ["group_draws", "two_sample_hypothesis"]
+__all__ = ["GROUP_FUNCTIONALS", "group_draws", "two_sample_hypothesis"]
+
+#: the functionals a two-sample test compares: each is defined for one group alone (coverage and θ_l
+#: are functionals of the paired d, not of a group)
+GROUP_FUNCTIONALS = ("mean", "median", "quantile")
 
 NO_PRIOR_R = ("B01 is not defined: the prior of the relative difference r is not computed (the Bayesian "
               "bootstrap has none); κ = P(H0 | y)")
@@ -66,7 +70,7 @@ def two_sample_hypothesis(a, m, functional: str | Functional, eps: float, *, fam
     not paired with ``a``. The result has the keys of a functional's result; ``name`` is
     ``relative_difference:F``."""
     f = parse_functional(functional, source)
-    if f.kind not in ("mean", "median", "quantile"):
+    if f.kind not in GROUP_FUNCTIONALS:
         raise ParameterError("functional", str(f), "a two-sample test compares the mean, the median or a "
                              "quantile of the two groups", source)
     a = checked_data(a, source)
@@ -85,12 +89,13 @@ def two_sample_hypothesis(a, m, functional: str | Functional, eps: float, *, fam
     r = np.abs(fa - fm) / np.abs(fm)
     mean_a, mean_m = float(np.mean(fa)), float(np.mean(fm))
     how = "bayesian-bootstrap" if family == "none" else "posterior draws"
+    symbol = f.symbol.replace("(d)", "(x)").replace("[d]", "[x]")
     result = summarise(f, getattr(family, "name", family), eps, a.size + m.size,
                        posterior=H0Probability.from_draws(r <= eps), prior=None, no_prior_reason=NO_PRIOR_R,
                        hdi=hdi_of_draws(r, hdi_prob), posterior_mean=float(np.mean(r)), draws=r,
                        method=f"two-sample {how}",
                        hdi_prob=hdi_prob, prior_h0=0.5, threshold=threshold,
-                       notes=[f"{f.symbol.replace('(d)', '')}: posterior mean {mean_a:.6g} (n = {a.size}) "
+                       notes=[f"{symbol}: posterior mean {mean_a:.6g} (n = {a.size}) "
                               f"against {mean_m:.6g} (n = {m.size}); groups independent, not paired"])
     return dataclasses.replace(result, name=f"relative_difference:{f}",
                                h0=f"|F(A) − F(M)| / |F(M)| ≤ {eps:g}, F = {f}")

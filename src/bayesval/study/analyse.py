@@ -34,6 +34,7 @@ from bayesval.study.records import (
     EpsScan,
     FigureData,
     LikelihoodChoice,
+    MeasuredGroup,
     MetricRecord,
     Note,
     StudyInfo,
@@ -307,15 +308,86 @@ def _analysis_task(y: np.ndarray, eps: float, options: AnalysisOptions, seed: in
     return res
 
 
+# ----- two groups: measured runs -----------------------------------------------------------------
+def plug_in(f, y: np.ndarray) -> float:
+    """The sample value of the group functional ``f`` (mean, median or quantile) of ``y``."""
+    return float(np.mean(y)) if f.kind == "mean" else float(np.quantile(y, 0.5 if f.q is None else f.q))
+
+
+def measured_group(source: str, x_m: np.ndarray, x_a: np.ndarray, f) -> MeasuredGroup:
+    """The two groups of one metric and their plug-in relative difference |F̂(A) − F̂(M)| / |F̂(M)|."""
+    fm = plug_in(f, x_m)
+    r = abs(plug_in(f, x_a) - fm) / abs(fm) if x_a.size and fm != 0 else None
+    return MeasuredGroup(source, x_m, x_a, r)
+
+
+def analyse_two_sample(x_a: np.ndarray, x_m: np.ndarray, eps: float, options: AnalysisOptions | None = None,
+                       *, rng_seed: int | None = None, functional: str | None = None) -> Analysis:
+    """One metric decided on measured runs (§6.3): H0: |F(A) − F(M)| / |F(M)| ≤ ε by the two-sample
+    test (:func:`bayesval.hypothesis.two_sample.two_sample_hypothesis`) of the abstract model's values
+    ``x_a`` against the measured ``x_m``, each group's posterior of F by ``options.family``. The
+    thesis's test, the likelihood selection and the ε scan are of the paired d and are not made."""
+    from bayesval.hypothesis.two_sample import two_sample_hypothesis
+    from bayesval.likelihood.families import get_family
+
+    options = options or AnalysisOptions()
+    options.check_two_sample(functional)
+    f = options.functional_for(functional)
+    family = options.family if options.family in ("none", "auto") else get_family(options.family,
+                                                                                   priors=options.priors)
+    steps = Steps()
+    out = Analysis(functional=str(f), seconds=steps.seconds, failures=steps.failures)
+    out.decisive = steps.run("functional", lambda: two_sample_hypothesis(
+        x_a, x_m, f, eps, family=family, hdi_prob=options.hdi_prob, threshold=options.threshold,
+        random_seed=rng_seed, source="abstract model", against_source="measured runs"))
+    return out
+
+
+def _two_sample_task(x_a: np.ndarray, x_m: np.ndarray, eps: float, options: AnalysisOptions, seed: int | None,
+                     functional: str | None) -> Analysis:
+    """One metric's :func:`analyse_two_sample` (runs in a worker)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return analyse_two_sample(x_a, x_m, eps, options, rng_seed=seed, functional=functional)
+
+
+def measured_notes(measured, uncertain: dict[str, dict]) -> list[str]:
+    """What the measured runs' known conditions say beside the study's distributions: how many runs
+    give each, their range, and those outside the distribution's support."""
+    import scipy.stats
+
+    out = []
+    for name, values in measured.conditions.items():
+        known = values[np.isfinite(values)]
+        if known.size == 0:
+            out.append(f"measured runs: {name} not known for any of the {values.size} runs")
+            continue
+        spec = uncertain[name]
+        lo, hi = getattr(scipy.stats, spec["distribution"])(*spec["args"], loc=spec["loc"],
+                                                            scale=spec["scale"]).support()
+        outside = int(((known < lo) | (known > hi)).sum())
+        text = (f"measured runs: {name} known for {known.size} of {values.size} runs, "
+                f"{known.min():.4g} to {known.max():.4g}")
+        if outside:
+            text += (f"; {outside} outside [{lo:g}, {hi:g}], the support of the study's distribution: the "
+                     "abstract model's campaign does not reach them")
+        out.append(text)
+    return out
+
+
 # ----- the campaign -------------------------------------------------------------------------------
 def analyse_campaign(campaign: xr.Dataset, info: StudyInfo, out: Path, *,
                      options: AnalysisOptions | None = None, progress: Progress | None = None,
                      timings: dict[str, float] | None = None, workers: int | None = None,
-                     executor: Executor | None = None) -> dict[str, TestCaseRecord]:
+                     executor: Executor | None = None, measured=None) -> dict[str, TestCaseRecord]:
     """Analyse every (test case, metric) of a campaign and decide per test case and approach.
 
     The analyses run on ``executor`` if given, else in a local pool of ``workers`` processes
-    (``None`` one per core, ``0``/``1`` in this process).
+    (``None`` one per core, ``0``/``1`` in this process). ``measured``: the study's
+    :class:`~bayesval.campaign.measured.MeasuredRuns`, against which each metric's abstract-model
+    values ``x_A`` are tested by :func:`analyse_two_sample` instead of the paired d; the record's ``d``
+    is then |x_A − mean(M)| / |mean(M)|, the abstract samples against the measured mean.
     """
     options = options or AnalysisOptions()
     progress = progress or NullProgress()
@@ -345,13 +417,23 @@ def analyse_campaign(campaign: xr.Dataset, info: StudyInfo, out: Path, *,
             for i_m, metric in enumerate(metrics):
                 eps = info.metrics[metric]
                 d, usable, notes = campaign_d(campaign, tc, metric)
+                own = info.metric_functionals.get(metric)
+                f = options.functional_for(own, info.source)
+                group = None
+                if measured is not None:
+                    options.check_two_sample(own)
+                    x_a = np.asarray(campaign["x_A"].sel(test_case=tc, metric=metric).values, dtype=float)
+                    x_m = measured.of(metric)
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        d = np.abs(x_a - x_m.mean()) / abs(x_m.mean())
+                    group = measured_group(str(measured.path.name), x_m, x_a[usable], f)
+                    notes = [*notes, *measured_notes(measured, info.uncertain)]
                 columns[tc, metric] = (d, usable)
                 y = d[usable]
                 record = MetricRecord(tc, metric, info.label(metric), eps, DataSummary.of(d, usable),
-                                      functional=str(options.functional_for(info.metric_functionals.get(metric),
-                                                                            info.source)),
-                                      rule=options.rule, notes=[Note(n, "data") for n in notes], d=y,
-                                      covariates=covariates(campaign, usable, info.uncertain))
+                                      functional=str(f), rule=options.rule,
+                                      notes=[Note(n, "data") for n in notes], d=y,
+                                      covariates=covariates(campaign, usable, info.uncertain), measured=group)
                 cases[tc].metrics[metric] = record
                 if y.size < options.min_samples:
                     record.exclusion_reason = (f"excluded from the decision: only {y.size} usable samples "
@@ -360,8 +442,11 @@ def analyse_campaign(campaign: xr.Dataset, info: StudyInfo, out: Path, *,
                     continue
                 ma_seed = None if seed is None else seed + 1000 * i_tc + i_m
                 rel = Path("inference") / tc / f"{metric}.nc"
-                own = info.metric_functionals.get(metric)
-                job = pool.submit(_analysis_task, y, eps, options, ma_seed, own, out / rel)
+                if group is not None:
+                    job = pool.submit(_two_sample_task, group.abstract, group.measured, eps, options, ma_seed,
+                                      own)
+                else:
+                    job = pool.submit(_analysis_task, y, eps, options, ma_seed, own, out / rel)
                 pending[job] = (record, rel)
         for future in as_completed(pending):
             record, rel = pending[future]
@@ -389,6 +474,10 @@ def joint_of_case(case: TestCaseRecord, columns: dict[str, tuple[np.ndarray, np.
     """P(every included metric's H0 | d) of one test case (:mod:`bayesval.hypothesis.joint`), on the
     samples usable in all of them, each metric with its own functional and ε; the reason where none."""
     included = [m for m in case.metrics.values() if m.included]
+    if any(m.measured is not None for m in included):
+        case.joint_reason = ("decided on measured runs: the joint test needs the metrics of the same runs "
+                             "on both sides (paired samples)")
+        return
     if len(included) < 2:
         case.joint_reason = f"{len(included)} metric(s) in the decision: nothing to join"
         return

@@ -6,7 +6,8 @@
   (default T = mean, as the thesis's Tables 5.5/5.9/5.13) outside the PPC band. A family-free or
   family-averaged decision does not rest on that family, so its metrics stay in.
 * **Guard**: the share of samples with d ≤ ε and their mean, set against the decision; where they
-  disagree the first note of the metric says so (:func:`guard`).
+  disagree the first note of the metric says so (:func:`guard`; on measured runs the plug-in relative
+  difference of the two groups, :func:`two_sample_guard`).
 * **Final decision** (§5.4.2.3) per approach over the included metrics, by the study's rule, and
   the thesis's own final decision beside it. The rules are :mod:`bayesval.hypothesis.decisions`.
 """
@@ -83,6 +84,24 @@ def guard(record: MetricRecord, coverage: float) -> Guard | None:
                  thesis_reason=f"thesis (θ_l): {' and '.join(thesis)}, {facts}" if thesis else None)
 
 
+def two_sample_guard(record: MetricRecord) -> Guard | None:
+    """The groups' own word on a two-sample decision (measured runs, §6.3): the plug-in relative
+    difference |F̂(A) − F̂(M)| / |F̂(M)| of the sample functionals (``sample_mean``) against ε; beside it
+    the share of the abstract model's samples within ε of the measured mean (``record.d``), shown but
+    held against no level (``coverage`` 0: the abstract model's spread over the uncertain conditions is
+    not an error). A "valid" disagrees where the plug-in exceeds ε, an "invalid" where it is within."""
+    g = record.measured
+    if g is None or g.plug_in is None or record.d.size == 0:
+        return None
+    share, r = float((record.d <= record.eps).mean()), float(g.plug_in)
+    looks_invalid = not r <= record.eps
+    facts = (f"but the sample {record.functional} of the abstract model is {r:.4g} (relative) from that of "
+             f"the {g.measured.size} measured runs, against ε = {record.eps:g}")
+    deciding = _disagreements({a: record.decision(a) for a in APPROACHES}, looks_invalid)
+    return Guard(share, r, 0.0, agrees=not deciding,
+                 reason=f"{' and '.join(deciding)}, {facts}" if deciding else None)
+
+
 def fill_record(record: MetricRecord, analysis, options: AnalysisOptions) -> None:
     """Put one metric's analysis, its inclusion, its guard and its notes into ``record``."""
     record.functional = analysis.functional
@@ -110,7 +129,8 @@ def fill_record(record: MetricRecord, analysis, options: AnalysisOptions) -> Non
                 f"under its priors but not under {', '.join(sensitivity.flips)}")
         side.insert(0, Note(text, "thesis (θ_l) model comparison", thesis_decides))
     notes = [*record.notes, *ppc_notes, *lik, *functional_notes, *thesis_notes, *side]
-    record.guard = guard(record, coverage=_coverage_level(record, options))
+    record.guard = (two_sample_guard(record) if record.measured is not None
+                    else guard(record, coverage=_coverage_level(record, options)))
     if record.guard is not None and not record.guard.agrees:
         notes.insert(0, Note(f"the guard disagrees: {record.guard.reason}", "guard", True))
     if record.guard is not None and not record.guard.thesis_agrees:

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
+from bayesval.campaign.config import MEASURED_REFERENCE
 from bayesval.errors import ParameterError
 
 RANK_METRICS = ("sse", "aic", "bic", "ks")          # §4.3, Eq. 4.2 and beside it
@@ -19,6 +20,8 @@ RULES = ("functional", "thesis")
 PRIOR_SCHEMES = ("default", "thesis")
 MC_METHODS = (None, "default", "model-index")
 PPC_STATISTICS = ("mean", "sd", "median", "q95")     # bayesval.hypothesis.ppc.STATISTICS
+#: the functional a study on measured runs decides on when ``[analysis] functional`` is not given
+TWO_SAMPLE_FUNCTIONAL = "mean"
 
 
 @dataclass(frozen=True)
@@ -157,7 +160,46 @@ class AnalysisOptions:
                     from_file.functional_for(metric.functional)
                 except ParameterError as exc:
                     raise study.error(("metrics", key, "functional"), exc.value, exc.reason) from None
-        return cls(**{**file_values, **changes})
+        if study.spec.reference.model != MEASURED_REFERENCE:
+            return cls(**{**file_values, **changes})
+        # measured runs: the two-sample test decides, on the mean unless the file names a functional
+        if "functional" not in spec.model_fields_set:
+            file_values["functional"] = TWO_SAMPLE_FUNCTIONAL
+        options = cls(**{**file_values, **changes})
+        try:
+            options.check_two_sample()
+        except ParameterError as exc:
+            if exc.field in changes:
+                raise
+            raise study.error(("analysis", exc.field), exc.value, exc.reason) from None
+        for key, metric in study.spec.metrics.items():
+            if metric.functional is not None:
+                try:
+                    options.check_two_sample(metric.functional)
+                except ParameterError as exc:
+                    raise study.error(("metrics", key, "functional"), exc.value, exc.reason) from None
+        return options
+
+    def check_two_sample(self, spec: str | None = None) -> None:
+        """Raise :class:`ParameterError` where these options cannot decide on measured runs: the rule
+        (``thesis`` tests θ_l of the paired d), the family (``selected`` is chosen on d) or the
+        functional (a metric's own ``spec``, else the study's): the two-sample test compares a
+        functional of each group (:data:`~bayesval.hypothesis.two_sample.GROUP_FUNCTIONALS`)."""
+        from bayesval.hypothesis.functionals import parse_functional
+        from bayesval.hypothesis.two_sample import GROUP_FUNCTIONALS
+
+        why = "with measured runs (reference model = 'measured') the two-sample test decides"
+        if self.rule != "functional":
+            raise ParameterError("rule", self.rule, f"{why}: rule must be 'functional' (the thesis's test "
+                                 "is on θ_l of the paired differences d)", self.source)
+        if self.family == "selected":
+            raise ParameterError("family", self.family, f"{why}: family must be 'none', 'auto' or a family "
+                                 "name ('selected' is chosen on the paired differences d)", self.source)
+        f = parse_functional(self.functional if spec is None else spec, self.source)
+        if f.kind not in GROUP_FUNCTIONALS:
+            raise ParameterError("functional", str(f), f"{why} on the mean, the median or a quantile:q of "
+                                 f"each group; {f.kind} is a functional of the paired differences d",
+                                 self.source)
 
     def functional_for(self, spec: str | None, source: str | None = None):
         """The parsed functional of a metric: its own ``spec`` (a study-file entry) or the study's,

@@ -228,6 +228,32 @@ class Guard:
                          "thesis_agrees": self.thesis_agrees, "thesis_reason": self.thesis_reason})
 
 
+@dataclass(frozen=True)
+class MeasuredGroup:
+    """The two groups of a metric decided on measured runs (§6.3, not paired): the measured values
+    ``measured`` (from ``source``, the runs that measured the metric) and the abstract model's
+    ``abstract`` over the campaign's usable samples, in the metric's SI unit; ``plug_in`` is the
+    functional's sample relative difference |F̂(A) − F̂(M)| / |F̂(M)| the guard holds against ε."""
+
+    source: str
+    measured: np.ndarray = field(repr=False)
+    abstract: np.ndarray = field(repr=False)
+    plug_in: float | None = None
+
+    @staticmethod
+    def _summary(y: np.ndarray) -> dict[str, Any]:
+        return {"n": int(y.size), "mean": float(y.mean()), "sd": float(y.std(ddof=1)) if y.size > 1 else 0.0,
+                "median": float(np.median(y)), "min": float(y.min()), "max": float(y.max())}
+
+    def to_dict(self) -> dict[str, Any]:
+        """``results.json``'s ``measured`` entry of a metric: both groups summarised, the measured
+        values themselves, and the plug-in relative difference."""
+        return jsonable({"source": self.source, "measured": {**self._summary(self.measured),
+                                                             "values": self.measured.tolist()},
+                         "abstract": self._summary(self.abstract),
+                         "plug_in_relative_difference": self.plug_in})
+
+
 @dataclass
 class FigureData:
     """Arrays the report draws for one metric (kept in memory, not written to results.json)."""
@@ -265,6 +291,8 @@ class MetricRecord:
     d: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     covariates: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     figures: FigureData = field(default_factory=FigureData, repr=False)
+    #: the groups of a two-sample decision on measured runs (None: the thesis's paired d decides)
+    measured: MeasuredGroup | None = None
 
     def decision(self, approach: str) -> Decision:
         """This metric's decision by ``approach`` under its rule ("inconclusive" where the step failed)."""

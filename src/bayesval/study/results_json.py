@@ -70,7 +70,7 @@ def metric_document(m: MetricRecord) -> dict[str, Any]:
     """One metric's entry of ``results.json``: ``parameter_estimation`` and ``model_comparison`` are
     the deciding result's (the functional's, or the thesis's where ``rule`` is "thesis"), ``thesis``
     the test on θ_l either way, ``functionals`` every functional result computed, ``guard`` the
-    samples' own word."""
+    samples' own word; on measured runs ``measured`` the two groups (:class:`MeasuredGroup`)."""
     thesis = thesis_document(m)
     if m.rule == "thesis":
         pe, mc = thesis.get("parameter_estimation", {}), thesis.get("model_comparison", {})
@@ -98,6 +98,7 @@ def metric_document(m: MetricRecord) -> dict[str, Any]:
         "eps_scan": _section(m.eps_scan) or None,
         "seconds": m.seconds,
         "inference_data": m.inference_data,
+        **({"measured": m.measured.to_dict()} if m.measured is not None else {}),
     }
 
 

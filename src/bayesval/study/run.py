@@ -190,7 +190,7 @@ def run_study(
     with local_pool(n_workers, n_tasks) as pool:
         timings["analysis_start"] = time.perf_counter() - t  # imports and worker start-up
         cases = analyse_campaign(campaign, info, out, options=options, progress=progress, timings=timings,
-                                 executor=pool)
+                                 executor=pool, measured=getattr(study, "measured_runs", None))
         result = StudyResult(
             info=info,
             test_cases=cases,
