@@ -274,6 +274,8 @@ def verdict_table(case: TestCaseRecord) -> Table:
            else "")
     thesis_final = " / ".join(case.thesis_decision.get(a, "inconclusive") for a in ("parameter_estimation",
                                                                                      "model_comparison"))
+    if not any(m.thesis for m in case.metrics.values()):   # measured runs: no paired d, no θ_l
+        thesis_final = "–"
     j = case.joint
     if j is not None:
         bound = {"lower": "≥ ", "upper": "≤ "}.get(j.posterior.bound or "", "")
@@ -289,6 +291,8 @@ def verdict_table(case: TestCaseRecord) -> Table:
                  "", "", case.decision["model_comparison"].capitalize(), "", thesis_final, ""])
     rule = first.rule if first else "functional"
     title = (f"{case.name}: verdict by the thesis's test on θ_l (rule = thesis)" if rule == "thesis" else
+             f"{case.name}: verdict on the measured runs, x_A against x_M ({how})"
+             if first is not None and first.measured is not None else
              f"{case.name}: verdict on the functional of d ({how})")
     return Table(title, ["Metric", "H0", "d ≤ ε", "mean d", "HDI", "P(H0 | d)", "Parameter estimation",
                          "log10 B01", "κ", "Model comparison", "Guard", "Thesis θ_l (PE / MC)",
