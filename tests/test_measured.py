@@ -118,7 +118,8 @@ def test_results_json_keeps_its_shape_and_the_verdict_table_shows_the_two_sample
     assert entry["model_comparison"]["functional"] == "relative_difference:mean"
     assert entry["decision"] == {"parameter_estimation": "invalid", "model_comparison": "invalid"}
     assert entry["measured"]["measured"]["n"] == 80 and entry["measured"]["abstract"]["n"] == 150
-    assert doc["test_cases"]["TC1"]["joint"] is None and "measured" in doc["test_cases"]["TC1"]["joint_reason"]
+    tc1 = doc["test_cases"]["TC1"]
+    assert tc1["joint"] is None and "measured" in tc1["joint_reason"]
     table = verdict_table(result.test_cases["TC2"])
     assert "F(M)" in table.rows[0][1] and table.rows[0][6] == "Invalid"
     assert "measured" in table.title
@@ -197,7 +198,8 @@ def test_the_mean_is_the_default_and_a_quantile_is_respected(tmp_path):
 
 
 def test_runs_belong_to_measured_references_only(tmp_path):
-    (tmp_path / "study.toml").write_text(study_text('model = "builtin"\nruns = "runs.csv"', samples=20, seed=1))
+    text = study_text('model = "builtin"\nruns = "runs.csv"', samples=20, seed=1)
+    (tmp_path / "study.toml").write_text(text)
     with pytest.raises(ParameterError, match="reference.runs"):
         load_study(tmp_path / "study.toml")
 
@@ -208,7 +210,8 @@ def test_the_shipped_example_loads_and_its_table_is_the_scripts(tmp_path):
     root = Path(__file__).resolve().parents[1]
     study = load_study(root / "examples" / "measured" / "study.toml")
     assert study.measured_runs.n_runs == 12
-    spec = importlib.util.spec_from_file_location("make_measured", root / "scripts" / "make_measured_example.py")
+    script = root / "scripts" / "make_measured_example.py"
+    spec = importlib.util.spec_from_file_location("make_measured", script)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     header, rows = module.measured_runs(2)            # the first two runs, regenerated

@@ -552,6 +552,43 @@ def _d_histograms_figure(items: Sequence[dict[str, Any]]) -> Figure:
     return g.fig
 
 
+def group_histograms(items: Sequence[dict[str, Any]]) -> bytes:
+    """Measured runs (§6.3): per metric the abstract model's distribution of x over the campaign (its
+    histogram) and the measured runs (a rug and their mean), in the metric's unit.
+
+    Each item: ``label``, ``abstract`` and ``measured`` (arrays, or None for a metric without them).
+    """
+    return _png(_group_histograms_figure(items))
+
+
+@_styled
+def _group_histograms_figure(items: Sequence[dict[str, Any]]) -> Figure:
+    groups = [(_finite(it.get("abstract")), _finite(it.get("measured"))) for it in items]
+    titles = [f"{it['label']}\nN_A = {a.size}, N_M = {m.size}"
+              for it, (a, m) in zip(items, groups, strict=True)]
+    g = _grid(titles, key=["abstract model x_A", "measured runs x_M", "means"], xlabel="x",
+              ylabel="density")
+    handles: dict[str, Any] = {}
+    for ax, (a, m) in zip(g.axes, groups, strict=False):
+        if a.size == 0 or m.size == 0:
+            _no_data(ax, "no measured runs" if m.size == 0 else "no usable samples")
+            continue
+        window = _window(float(min(a.min(), m.min())), float(max(a.max(), m.max())), 0.0)
+        bins = min(50, max(10, int(np.sqrt(a.size))))
+        hist, counts = _hist(ax, a, bins, COLOURS["abstract"], 0.45, window=window)
+        handles.setdefault("abstract model x_A", hist)
+        top = float(counts.max(initial=0.0)) or 1.0
+        rug = ax.vlines(m, 0.0, 0.12 * top, color=COLOURS["reference"], lw=1.2)
+        handles.setdefault("measured runs x_M", rug)
+        for x, colour in ((a.mean(), COLOURS["abstract"]), (m.mean(), COLOURS["reference"])):
+            line = ax.axvline(x, color=colour, lw=1.0, ls="--")
+            handles.setdefault("means", line)
+        ax.set_xlim(*_window(*window))
+        ax.set_ylim(0, 1.05 * top)
+    g.key(handles)
+    return g.fig
+
+
 def _kde(x: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """Gaussian KDE with Scott's bandwidth on an equispaced ``grid``, per row of ``x`` (a 1-D ``x``
     gives one curve). Each row is binned linearly onto the grid extended by 4 bandwidths on both

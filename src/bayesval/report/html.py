@@ -92,6 +92,10 @@ def _figures_for_test_case(case: TestCaseRecord, prior_h0: float,
     }
     if covariate:
         out["d_vs_x"] = (figures.d_vs_covariate, (dvx, covariate))
+    if any(m.measured is not None for m in case.metrics.values()):
+        groups = [{"label": m.label, "abstract": m.measured.abstract if m.measured else None,
+                   "measured": m.measured.measured if m.measured else None} for m in case.metrics.values()]
+        out["groups"] = (figures.group_histograms, (groups,))
     return out
 
 
@@ -268,6 +272,10 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
                      "beside it</h3>")
         parts.append(tables.to_html(tables.verdict_table(case)))
         parts.append(_img(fig["functional"], f"{name} posteriors of the deciding functional"))
+        if "groups" in fig:
+            parts.append("<h3>Measured runs: the abstract model's distribution and the measured values "
+                         "(not paired)</h3>")
+            parts.append(_img(fig["groups"], f"{name} abstract model against the measured runs"))
         beside = tables.beside_table(case)
         if beside.rows:
             parts.append(tables.to_html(beside))
