@@ -239,6 +239,14 @@ def _inference(family: str) -> str:
     return {"none": "family-free", "auto": "family-averaged"}.get(family, family)
 
 
+def _thesis_final(case: TestCaseRecord) -> str:
+    """The thesis's final decisions "PE / MC"; "–" on measured runs (no paired d, no θ_l)."""
+    if any(m.measured is not None for m in case.metrics.values()):
+        return "–"
+    return " / ".join(case.thesis_decision.get(a, "inconclusive") for a in ("parameter_estimation",
+                                                                            "model_comparison"))
+
+
 def verdict_table(case: TestCaseRecord) -> Table:
     """The deciding test per metric: H0 on the functional, the samples' own share within ε and mean
     (the guard), the posterior's HDI and P(H0 | d) (parameter estimation), log10 B01 and κ (model
@@ -272,10 +280,7 @@ def verdict_table(case: TestCaseRecord) -> Table:
     first = next(iter(case.metrics.values()), None)
     how = (f"{_inference(first.decisive.family)}, {first.decisive.method}" if first and first.decisive
            else "")
-    thesis_final = " / ".join(case.thesis_decision.get(a, "inconclusive") for a in ("parameter_estimation",
-                                                                                     "model_comparison"))
-    if not any(m.thesis for m in case.metrics.values()):   # measured runs: no paired d, no θ_l
-        thesis_final = "–"
+    thesis_final = _thesis_final(case)
     j = case.joint
     if j is not None:
         bound = {"lower": "≥ ", "upper": "≤ "}.get(j.posterior.bound or "", "")
@@ -358,7 +363,7 @@ def summary_table(result: StudyResult) -> Table:
     """Final decision per test case and approach, the thesis's beside it, and the verdict line."""
     approaches = ("parameter_estimation", "model_comparison")
     rows = [[name, *(tc.decision[a].capitalize() for a in approaches),
-             " / ".join(tc.thesis_decision.get(a, "inconclusive") for a in approaches),
+             _thesis_final(tc),
              ", ".join(tc.excluded_metrics) or "none"] for name, tc in result.test_cases.items()]
     notes = {i: [f"{tc.name}: an acceptance the samples disagree with: {', '.join(tc.guard_objections)}"]
              for i, tc in enumerate(result.test_cases.values())
