@@ -219,3 +219,11 @@ def test_the_shipped_example_loads_and_its_table_is_the_scripts(tmp_path):
         shipped = list(csv.reader(fh))
     assert shipped[0] == header and shipped[1:3] == rows
     json.dumps(study.spec.model_dump(mode="json"))
+
+
+def test_the_documented_study_file_is_the_example():
+    root = Path(__file__).resolve().parents[1]
+    doc = (root / "docs" / "references.md").read_text(encoding="utf-8").split("## Measured runs", 1)[1]
+    block = doc.split("```toml\n", 1)[1].split("```", 1)[0]
+    assert block.strip() == (root / "examples" / "measured" / "study.toml").read_text().strip()
+    assert f"at least **{MIN_RUNS}**" in doc
