@@ -195,7 +195,7 @@ def run_study(
     with local_pool(n_workers, n_tasks) as pool:
         timings["analysis_start"] = time.perf_counter() - t  # imports and worker start-up
         cases = analyse_campaign(campaign, info, out, options=options, progress=progress, timings=timings,
-                                 executor=pool)
+                                 executor=pool, measured=getattr(study, "measured_runs", None))
         if validity_domain:
             from bayesval.study.validity_domain import study_validity_domain
 
