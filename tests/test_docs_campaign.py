@@ -39,7 +39,8 @@ def test_every_manoeuvre_field_is_documented_with_its_default(name):
         if field.name == "name":
             continue
         assert f"`{field.name}`" in text, (name, field.name)
-        default = f"{field.default:g}" if field.name != "speed" else "8.333"
+        default = ("none" if field.default is None else f"{field.default:.3f}" if field.name == "speed"
+                   else f"{field.default:g}")
         assert re.search(rf"`{re.escape(default)}(\.0)?[`…]", text), (name, field.name, default)
 
 

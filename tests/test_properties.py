@@ -431,7 +431,7 @@ def test_run_and_demo_refuse_bad_options_before_computing(tmp_path_factory, draw
 @st.composite
 def valid_studies(draw) -> dict:
     """Small studies within every documented range: short manoeuvres, few samples."""
-    name = draw(st.sampled_from(list(MANOEUVRES)))
+    name = draw(st.sampled_from(["ninety-degree-turn", "constant-steer", "step-steer"]))
     dt = draw(st.sampled_from([0.01, 0.02, 0.05]))
     if name == "ninety-degree-turn":
         man = {"name": name, "t0": 0.5, "t1": 1.5, "t2": 2.5, "t3": 3.5, "duration": 4.0,

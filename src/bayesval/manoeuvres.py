@@ -13,7 +13,8 @@ A positive δ steers left (counter-clockwise yaw, positive lateral acceleration)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -40,6 +41,11 @@ def _check_positive(name: str, value: float) -> None:
 def _check_finite(name: str, value: float) -> None:
     if not np.isfinite(value):
         raise ParameterError(name, value, "must be finite")
+
+
+def _param(default, units: str, doc: str):
+    """A manoeuvre field with its units and meaning (what ``bayesval manoeuvres`` lists)."""
+    return field(default=default, metadata={"units": units, "doc": doc})
 
 
 @dataclass(frozen=True)
@@ -215,11 +221,170 @@ class TabulatedSteer(Manoeuvre):
         return self.plateau_window
 
 
+G = 9.81  # gravitational acceleration [m/s²], as in bayesval.vehicles.params
+
+
+@dataclass(frozen=True)
+class SingleSine(Manoeuvre):
+    """ISO 14791 open-loop single sine-wave steer (lateral stability of heavy combinations, the
+    single sine-wave test for rearward amplification): one full period of
+    δ(t) = A · sin(2π f (t − t_start)) for t_start ≤ t ≤ t_start + 1/f, δ = 0 before and after, at the
+    constant test speed (80 km/h by default), followed by the free response.
+
+    ``amplitude`` A [rad] is given directly, or left out and set by :func:`resolve_target` so that the
+    first unit's peak lateral acceleration reaches ``target_ay`` [m/s²] (ISO 14791 sets the steer
+    amplitude by the peak lateral acceleration of the first unit; 0.15 g by default). Give one of the
+    two. Metrics: ``rearward_amplification`` (lateral acceleration) and
+    ``rearward_amplification_yaw_rate``.
+    """
+
+    frequency: float = _param(0.4, "Hz", "steer frequency f; the input is one full period 1/f long")
+    amplitude: float | None = _param(None, "rad", "steer amplitude A (leave out to use target_ay)")
+    target_ay: float | None = _param(None, "m/s^2", "peak tractor lateral acceleration that sets A "
+                                     "(default 0.15 g when amplitude is left out)")
+    t_start: float = _param(1.0, "s", "start of the sine period")
+    duration: float = _param(10.0, "s", "end of the run (the free response follows the period)")
+    speed: float = _param(80.0 * KMH, "m/s", "test speed (80 km/h)")
+    name: str = "single-sine"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_positive("frequency", self.frequency)
+        if self.amplitude is not None and self.target_ay is not None:
+            raise ParameterError("target_ay", self.target_ay, "give amplitude or target_ay, not both")
+        if self.amplitude is None:
+            object.__setattr__(self, "target_ay", 0.15 * G if self.target_ay is None else self.target_ay)
+            _check_positive("target_ay", self.target_ay)
+        else:
+            _check_finite("amplitude", self.amplitude)
+        if self.t_start < 0 or self.t_start + 1.0 / self.frequency > self.duration:
+            raise ParameterError("t_start", self.t_start, "the sine period [t_start, t_start + 1/f] must "
+                                 f"lie in [0, duration = {self.duration:g} s]")
+
+    @property
+    def needs_resolution(self) -> bool:
+        return self.amplitude is None
+
+    def with_amplitude(self, amplitude: float) -> SingleSine:
+        return replace(self, amplitude=float(amplitude), target_ay=None)
+
+    def steer(self, t: np.ndarray) -> np.ndarray:
+        if self.amplitude is None:
+            raise ParameterError("amplitude", None, f"unresolved: target_ay = {self.target_ay:g} m/s^2 sets "
+                                 "it with a vehicle model (resolve_target)", self.name)
+        t = np.asarray(t, dtype=float)
+        u = (t - self.t_start) * self.frequency
+        inside = (u >= 0.0) & (u <= 1.0)
+        return np.where(inside, self.amplitude * np.sin(2.0 * np.pi * np.clip(u, 0.0, 1.0)), 0.0)
+
+
+@dataclass(frozen=True)
+class PulseSteer(Manoeuvre):
+    """PBS yaw damping (Performance-Based Standards, yaw damping coefficient): a short steer pulse at
+    the test speed (100 km/h by default), then the free yaw response, whose decay gives
+    ``yaw_damping_ratio``. The pulse is a raised cosine
+    δ(t) = A · (1 − cos(2π (t − t_start)/width))/2 on [t_start, t_start + width]: the standard asks
+    for a short pulse that excites the free oscillation; its shape does not enter the measure.
+    """
+
+    amplitude: float = _param(0.02, "rad", "peak steer angle of the pulse")
+    width: float = _param(0.5, "s", "length of the pulse")
+    t_start: float = _param(1.0, "s", "start of the pulse")
+    duration: float = _param(15.0, "s", "end of the run (free response after the pulse)")
+    speed: float = _param(100.0 * KMH, "m/s", "test speed (100 km/h)")
+    name: str = "pulse-steer"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_finite("amplitude", self.amplitude)
+        _check_positive("width", self.width)
+        if self.t_start < 0 or self.t_start + self.width >= self.duration:
+            raise ParameterError("t_start", self.t_start,
+                                 "the pulse must start at >= 0 and end before duration")
+
+    def steer(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        u = np.clip((t - self.t_start) / self.width, 0.0, 1.0)
+        return self.amplitude * 0.5 * (1.0 - np.cos(2.0 * np.pi * u))
+
+
+@dataclass(frozen=True)
+class SteadyCircle(Manoeuvre):
+    """ISO 14792 / ISO 4138 steady-state circular driving, the constant-speed method with a slowly
+    (quasi-steadily) increasing steer: δ(t) = steer_rate · (t − t_start) for t ≥ t_start, at constant
+    speed. Both vehicle models take a constant target speed, so of the standard's methods (constant
+    radius with increasing speed, constant steer with increasing speed, constant speed with increasing
+    steer) this is the one they run as specified.
+
+    ``understeer_gradient_tractor`` is the least-squares slope of δ − L1/R against a_y1 over the
+    tractor lateral accelerations ``ay_min`` … ``ay_max`` [m/s²] (δ the road-wheel angle, R = vx1/ψ̇1
+    the tractor's path radius, L1 = ``wheelbase`` = l11 + l12 of Table 5.1). Under a steer ramp a
+    linear vehicle's outputs lag the input by constant times, so the slope is the steady-state one.
+    """
+
+    steer_rate: float = _param(0.002, "rad/s", "rate of the slowly increasing steer")
+    t_start: float = _param(1.0, "s", "start of the steer ramp")
+    ay_min: float = _param(0.5, "m/s^2", "lowest tractor lateral acceleration of the gradient fit")
+    ay_max: float = _param(1.5, "m/s^2", "highest tractor lateral acceleration of the gradient fit")
+    wheelbase: float = _param(3.70, "m", "L1 = l11 + l12, the tractor wheelbase (Table 5.1)")
+    duration: float = _param(15.0, "s", "end of the run")
+    speed: float = _param(60.0 * KMH, "m/s", "constant test speed (60 km/h)")
+    name: str = "steady-circle"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_finite("steer_rate", self.steer_rate)
+        _check_positive("wheelbase", self.wheelbase)
+        if self.t_start < 0 or self.t_start >= self.duration:
+            raise ParameterError("t_start", self.t_start, "the ramp must start in [0, duration)")
+        if not 0 <= self.ay_min < self.ay_max:
+            raise ParameterError("ay_max", self.ay_max, f"need 0 <= ay_min ({self.ay_min:g}) < ay_max")
+
+    def steer(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        return self.steer_rate * np.maximum(t - self.t_start, 0.0)
+
+
+def resolve_target(manoeuvre: Manoeuvre, peak_ay1: Callable[[Manoeuvre], float]) -> Manoeuvre:
+    """The manoeuvre with its amplitude set to reach its ``target_ay`` [m/s²] (ISO 14791: the steer
+    amplitude is set by the first unit's peak lateral acceleration); unchanged if it needs none.
+
+    ``peak_ay1(m)`` is the peak |a_y1| [m/s²] a vehicle model gives for manoeuvre ``m``. Two trial
+    amplitudes scaled by the target, then a secant step (the response is close to linear in A).
+    """
+    if not getattr(manoeuvre, "needs_resolution", False):
+        return manoeuvre
+    target = float(manoeuvre.target_ay)
+    a0 = 0.01
+    p0 = float(peak_ay1(manoeuvre.with_amplitude(a0)))
+    if not np.isfinite(p0) or p0 <= 0:
+        raise ParameterError("target_ay", target, "the vehicle model gives no lateral acceleration to scale",
+                             manoeuvre.name)
+    a1 = a0 * target / p0
+    p1 = float(peak_ay1(manoeuvre.with_amplitude(a1)))
+    a2 = a1 + (target - p1) * (a1 - a0) / (p1 - p0) if np.isfinite(p1) and p1 != p0 else a1
+    return manoeuvre.with_amplitude(a2)
+
+
 MANOEUVRES: dict[str, type[Manoeuvre]] = {
     "ninety-degree-turn": NinetyDegreeTurn,
     "constant-steer": ConstantSteer,
     "step-steer": StepSteer,
+    "single-sine": SingleSine,
+    "pulse-steer": PulseSteer,
+    "steady-circle": SteadyCircle,
 }
+
+#: units of the fields of the older manoeuvres, which carry no field metadata
+_FIELD_UNITS = {"amplitude": "rad", "duration": "s", "speed": "m/s", "t0": "s", "t1": "s", "t2": "s",
+                "t3": "s", "t_start": "s", "ramp": "s", "t_step": "s", "rise": "s"}
+
+
+def parameters(name: str) -> list[tuple[str, object, str, str]]:
+    """(field, default, units, meaning) of every parameter of the manoeuvre ``name``."""
+    cls = MANOEUVRES[name]
+    return [(f.name, f.default, f.metadata.get("units", _FIELD_UNITS.get(f.name, "")),
+             f.metadata.get("doc", "")) for f in fields(cls) if f.name != "name"]
 
 
 def make_manoeuvre(name: str, **kwargs) -> Manoeuvre:

@@ -25,6 +25,18 @@ Keys (Table 5.4 order first, :data:`METRIC_KEYS`; extra keys :data:`EXTRA_KEYS` 
 - ``overshoot_<signal>`` [%]: M_OV = (y_p − y_f)/y_f · 100 % (Eq. 3.20), y_p the peak before the
   plateau end in the direction of y_f.
 - ``settling_time_<signal>`` [s]: time from t_on after which |y − M_f| ≤ 2 % |M_f| up to the plateau end.
+
+Keys of the standard heavy-vehicle manoeuvres (:data:`STANDARD_KEYS`; definitions and clauses in
+``docs/metrics.md``); where a run does not allow them (no free response, the fit band of a_y1 not
+reached) they are NaN.
+- ``rearward_amplification_yaw_rate`` [-]: max|ψ̇2| / max|ψ̇1| (ISO 14791, yaw-rate RWA).
+- ``yaw_damping_ratio`` [-]: ζ from the log decrement of the articulation angle's free response after
+  the steer input has ended (PBS yaw damping): successive extrema A_i of alternating sign give
+  Λ = median ln|A_i / A_{i+1}| (half periods; the median keeps the first extremum, still shaped by
+  the input, and a start where two modes mix from biasing it) and ζ = Λ / √(π² + Λ²).
+- ``understeer_gradient_tractor`` [rad/(m/s²)]: d(δ − L1/R)/d a_y1 (ISO 14792 / ISO 4138), the
+  least-squares slope over a_y1 in the manoeuvre's [ay_min, ay_max] with R = vx1/ψ̇1 and
+  L1 the manoeuvre's ``wheelbase`` (:class:`bayesval.manoeuvres.SteadyCircle`).
 """
 
 from __future__ import annotations
@@ -54,7 +66,17 @@ SETTLING_BAND = 0.02
 EXTRA_KEYS: tuple[str, ...] = tuple(f"{kind}_{sig}" for kind in ("peak_time", "overshoot", "settling_time")
                                     for sig in SIGNALS)
 
+#: metrics of the standard heavy-vehicle manoeuvres (module docstring)
+STANDARD_KEYS: tuple[str, ...] = ("rearward_amplification_yaw_rate", "yaw_damping_ratio",
+                                  "understeer_gradient_tractor")
+
+#: fit band [m/s²] and wheelbase L1 [m] of the understeer gradient for a manoeuvre that names none
+#: (those of :class:`bayesval.manoeuvres.SteadyCircle`)
+UNDERSTEER_DEFAULTS = {"ay_min": 0.5, "ay_max": 1.5, "wheelbase": 3.70}
+
 UNITS: dict[str, str] = {
+    "rearward_amplification_yaw_rate": "1", "yaw_damping_ratio": "1",
+    "understeer_gradient_tractor": "rad/(m/s^2)",
     "peak_yaw_rate_tractor": "rad/s", "peak_yaw_rate_trailer": "rad/s",
     "peak_lat_acc_tractor": "m/s^2", "peak_lat_acc_trailer": "m/s^2", "rearward_amplification": "1",
     "rise_time_lat_acc_tractor": "s", "rise_time_lat_acc_trailer": "s", "peak_low_speed_offtracking": "m",
@@ -65,6 +87,9 @@ UNITS: dict[str, str] = {
 
 #: thesis symbol and name of each metric (§3.3, Table 5.4), as the report and the terminal show it.
 LABELS: dict[str, str] = {
+    "rearward_amplification_yaw_rate": "RWA_ψ̇ rearward amplification of yaw rate (ISO 14791)",
+    "yaw_damping_ratio": "ζ yaw damping ratio (PBS)",
+    "understeer_gradient_tractor": "K_us,1 tractor understeer gradient (ISO 14792)",
     "peak_yaw_rate_tractor": "M_p,ψ̇1 peak tractor yaw rate",
     "peak_yaw_rate_trailer": "M_p,ψ̇2 peak semitrailer yaw rate",
     "peak_lat_acc_tractor": "M_p,ay1 peak tractor lateral acc.",
@@ -325,6 +350,56 @@ def max_offtracking(xf: np.ndarray, yf: np.ndarray, xr: np.ndarray, yr: np.ndarr
     return out
 
 
+def _extrema(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Interior local extrema of one row (times, values), refined by the parabola through each extreme
+    sample and its neighbours."""
+    dy = np.diff(y)
+    k = np.flatnonzero((dy[:-1] * dy[1:] < 0) | ((dy[:-1] != 0) & (dy[1:] == 0))) + 1
+    y0, y1, y2 = y[k - 1], y[k], y[np.minimum(k + 1, y.size - 1)]
+    curv = y0 - 2.0 * y1 + y2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shift = np.clip(np.where(curv != 0, 0.5 * (y0 - y2) / curv, 0.0), -0.5, 0.5)
+    return t[k] + shift * (t[1] - t[0]), y1 - 0.25 * (y0 - y2) * shift
+
+
+def log_decrement_damping(t: np.ndarray, y: np.ndarray, start: np.ndarray, floor: float = 1e-5) -> np.ndarray:
+    """ζ per row from the free response y(t ≥ t[start]): the extrema of alternating sign larger than
+    ``floor`` · max|y| give the half-period log decrements Λ_i = ln|A_i/A_{i+1}|, and
+    ζ = Λ̄/√(π² + Λ̄²) with Λ̄ their median; NaN with fewer than two such extrema."""
+    out = np.full(y.shape[0], np.nan)
+    for i in range(y.shape[0]):
+        row = y[i, start[i]:]
+        if row.size < 3 or not np.all(np.isfinite(row)):
+            continue
+        _, a = _extrema(t[start[i]:], row)
+        a = a[np.abs(a) > floor * np.max(np.abs(row))]
+        alternating = np.flatnonzero(np.sign(a[:-1]) != np.sign(a[1:]))
+        if alternating.size == 0:
+            continue
+        lam = np.median(np.log(np.abs(a[alternating]) / np.abs(a[alternating + 1])))
+        out[i] = lam / np.sqrt(np.pi**2 + lam**2)
+    return out
+
+
+def understeer_gradient(steer: np.ndarray, yaw_rate: np.ndarray, vx: np.ndarray, ay: np.ndarray,
+                        wheelbase: float, ay_min: float, ay_max: float) -> np.ndarray:
+    """K_us [rad/(m/s²)] per row: least-squares slope of δ − L1 ψ̇1/vx1 against a_y1 where
+    ay_min ≤ |a_y1| ≤ ay_max (a right turn is mirrored); NaN with fewer than 10 points in the band."""
+    sign = np.where(np.nanmean(ay, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        g = sign * (steer - wheelbase * yaw_rate / vx)
+    a = sign * ay
+    band = (a >= ay_min) & (a <= ay_max)
+    count = band.sum(axis=-1)
+    w = band.astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        am = np.sum(w * np.nan_to_num(a), axis=-1) / count
+        gm = np.sum(w * np.nan_to_num(g), axis=-1) / count
+        da = np.where(band, a - am[:, None], 0.0)
+        slope = np.sum(da * np.where(band, g - gm[:, None], 0.0), axis=-1) / np.sum(da * da, axis=-1)
+    return np.where(count >= 10, slope, np.nan)
+
+
 # ---------------------------------------------------------------------------------------------
 # the Dataset API
 
@@ -337,7 +412,7 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] |
     ``keys`` restricts the result to those metric keys (unknown ones are left out), computing only
     what they need; ``None`` gives every key of :data:`METRIC_KEYS` and :data:`EXTRA_KEYS`.
     """
-    wanted = set((*METRIC_KEYS, *EXTRA_KEYS) if keys is None else keys)
+    wanted = set((*METRIC_KEYS, *EXTRA_KEYS, *STANDARD_KEYS) if keys is None else keys)
     t = run["time"].values
     n = run.sizes["sample"]
     failed = run["failed"].values.astype(bool) if "failed" in run else np.zeros(n, bool)
@@ -372,6 +447,19 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] |
     values["peak_lat_acc_trailer"] = peaks["lat_acc_trailer"]
     with np.errstate(invalid="ignore", divide="ignore"):
         values["rearward_amplification"] = peaks["lat_acc_trailer"] / peaks["lat_acc_tractor"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        values["rearward_amplification_yaw_rate"] = peaks["yaw_rate_trailer"] / peaks["yaw_rate_tractor"]
+    if "yaw_damping_ratio" in wanted:
+        steer = np.broadcast_to(run["steer"].values, (n, t.size))
+        moving = steer != 0.0
+        free = np.where(moving.any(axis=-1), t.size - 1 - np.argmax(moving[:, ::-1], axis=-1), 0)
+        values["yaw_damping_ratio"] = log_decrement_damping(t, np.asarray(run["articulation"].values, float),
+                                                            free)
+    if "understeer_gradient_tractor" in wanted:
+        opts = {k: float(getattr(manoeuvre, k, v)) for k, v in UNDERSTEER_DEFAULTS.items()}
+        values["understeer_gradient_tractor"] = understeer_gradient(
+            np.broadcast_to(run["steer"].values, (n, t.size)), run["yaw_rate1"].values,
+            np.broadcast_to(run["vx1"].values, (n, t.size)), run["ay1"].values, **opts)
     if "peak_low_speed_offtracking" in wanted:
         values["peak_low_speed_offtracking"] = max_offtracking(
             run["x_front_axle"].values, run["y_front_axle"].values,
@@ -379,7 +467,7 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] |
 
     # Built in one go: adding variables one at a time re-aligns the Dataset on every assignment.
     data = {key: ("sample", np.where(failed, np.nan, values[key]).astype(float), {"units": UNITS[key]})
-            for key in (*METRIC_KEYS, *EXTRA_KEYS) if key in wanted}
+            for key in (*METRIC_KEYS, *EXTRA_KEYS, *STANDARD_KEYS) if key in wanted}
     return xr.Dataset(data, coords={"sample": run["sample"].values},
                       attrs={"manoeuvre": manoeuvre.name, "model": run.attrs.get("model", "")})
 

@@ -43,8 +43,7 @@ SAMPLE_VARS = ("m_add1", "m_add2")
 UNITS: dict[str, str] = {"sample": "1", "t": "s",
                          **{v: u for v, (u, _) in {**VARIABLES, **OPTIONAL_VARIABLES}.items()},
                          **dict.fromkeys(SAMPLE_VARS, "kg")}
-_MANOEUVRE_TYPES = {cls.__name__: cls for cls in (mn.Manoeuvre, mn.NinetyDegreeTurn, mn.ConstantSteer,
-                                                  mn.StepSteer, mn.TabulatedSteer)}
+_MANOEUVRE_TYPES = {cls.__name__: cls for cls in (mn.Manoeuvre, mn.TabulatedSteer, *mn.MANOEUVRES.values())}
 
 
 def manoeuvre_to_json(manoeuvre: mn.Manoeuvre) -> str:
