@@ -81,6 +81,9 @@ BAD_VALUES = {
         (["{data}", "--json", "{missing}/rank.json"], ["--json", "no-such-folder", "does not exist"]),
         (["{tmp}/none.csv"], ["none.csv", "not found"]),
     ],
+    "manoeuvres": [
+        (["slalom"], ["NAME", "slalom", "unknown manoeuvre"]),
+    ],
     "metrics": [
         (["{tmp}/missing-run.csv"], ["missing-run.csv"]),
         (["{tmp}/missing-run.csv", "--json", "{missing}/m.json"], ["--json", "no-such-folder"]),
@@ -95,6 +98,8 @@ BAD_VALUES = {
         (["--model", "abstract", "--out", "{missing}/run.csv"],
          ["--out", "no-such-folder", "does not exist"]),
         (["--model", "abstract", "--out", "{tmp}"], ["--out", "is a folder"]),
+        (["--model", "abstract", "--manoeuvre", "pulse-steer", "--param", "width=0", "--out", "{tmp}/p.csv"],
+         ["width", "0"]),
     ],
     "test": [
         (["{data}", "--family", "beta", "--eps", "0.06", "--mc-method", "bridge"], ["--mc-method", "bridge"]),

@@ -161,3 +161,47 @@ def test_a_right_steady_circle_mirrors_the_gradient():
     kl = compute_metrics(simulate_abstract(P, left), left)["understeer_gradient_tractor"].values
     kr = compute_metrics(simulate_abstract(P, right), right)["understeer_gradient_tractor"].values
     np.testing.assert_allclose(kl, kr, rtol=1e-9)
+
+
+# ----------------------------------------------------------------------------------------------- CLI
+def _invoke(*args):
+    from typer.testing import CliRunner
+
+    from bayesval.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_manoeuvres_command_lists_every_manoeuvre_with_parameters_and_defaults():
+    from bayesval.manoeuvres import MANOEUVRES, parameters
+
+    res = _invoke("manoeuvres")
+    assert res.exit_code == 0, res.output
+    for name in MANOEUVRES:
+        assert f"{name}:" in res.output
+        for field, _default, _, _ in parameters(name):
+            assert field in res.output
+    assert "22.2222" in res.output and "ISO 14791" in res.output
+
+
+@pytest.mark.parametrize("model", ["abstract", "reference"])
+def test_simulate_with_params_runs_the_named_manoeuvre(tmp_path, model):
+    out = tmp_path / "run.csv"
+    res = _invoke("simulate", "--model", model, "--manoeuvre", "single-sine", "--param", "frequency=0.5",
+                  "--param", "target_ay=1.0", "--out", out)
+    assert res.exit_code == 0, res.output
+    run, man = read_run_csv(out)
+    assert isinstance(man, SingleSine) and man.frequency == 0.5 and man.amplitude > 0
+    assert float(np.max(np.abs(run["ay1"].values))) == pytest.approx(1.0, rel=5e-3)
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--manoeuvre", "steady-circle", "--param", "foo=1"], "not a parameter of manoeuvre 'steady-circle'"),
+    (["--manoeuvre", "steady-circle", "--steer-rad", "0.1"], "has no amplitude"),
+    (["--manoeuvre", "pulse-steer", "--param", "width=abc"], "not a number"),
+    (["--manoeuvre", "pulse-steer", "--param", "width=-1"], "width"),
+    (["--manoeuvre", "single-sine", "--param", "amplitude=0.01", "--param", "target_ay=1"], "not both"),
+])
+def test_simulate_param_errors_name_the_parameter(tmp_path, args, match):
+    res = _invoke("simulate", "--model", "abstract", *args, "--out", tmp_path / "x.csv")
+    assert res.exit_code != 0 and match in res.output and "Traceback" not in res.output, res.output

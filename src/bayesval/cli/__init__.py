@@ -8,6 +8,7 @@ from bayesval.cli import (  # noqa: F401  (register)
     demo,
     export_fmu,
     fit,
+    manoeuvres,
     metrics,
     run,
     simulate,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Annotated
 
@@ -12,19 +13,46 @@ from bayesval.cli._app import command, stdout_console
 from bayesval.cli.errors import print_warning
 from bayesval.cli.options import Payload, SetOverrides, out_file
 from bayesval.errors import ParameterError
-from bayesval.manoeuvres import KMH, MANOEUVRES, Manoeuvre, make_manoeuvre
+from bayesval.manoeuvres import KMH, MANOEUVRES, Manoeuvre, make_manoeuvre, resolve_target
 from bayesval.vehicles.outputs import DEFAULT_DT
 
 MODELS = ("reference", "abstract")
 
 
 def build_manoeuvre(name: str, steer_rad: float | None, speed_kmh: float | None,
-                    duration: float | None) -> Manoeuvre:
-    """The manoeuvre of the CLI options (None keeps the manoeuvre's default)."""
+                    duration: float | None, params: dict[str, float] | None = None) -> Manoeuvre:
+    """The manoeuvre of the CLI options (None keeps the manoeuvre's default); ``params`` are the
+    ``--param NAME=VALUE`` fields (SI units, as ``bayesval manoeuvres`` lists them)."""
     if steer_rad is not None and not np.isfinite(steer_rad):
         raise ParameterError("--steer-rad", steer_rad, "steering amplitude must be finite", "command line")
-    return make_manoeuvre(name, amplitude=steer_rad, speed=None if speed_kmh is None else speed_kmh * KMH,
-                          duration=duration)
+    if name not in MANOEUVRES:
+        make_manoeuvre(name)  # the error naming the known manoeuvres
+    known = {f.name for f in dataclasses.fields(MANOEUVRES[name])} - {"name"}
+    given = {"amplitude": steer_rad, "speed": None if speed_kmh is None else speed_kmh * KMH,
+             "duration": duration}
+    for option, key in (("--steer-rad", "amplitude"), ("--speed-kmh", "speed"), ("--duration", "duration")):
+        if given[key] is not None and key in (params or {}):
+            raise ParameterError(option, given[key], f"also given as --param {key}=...; give one",
+                                 "command line")
+    if steer_rad is not None and "amplitude" not in known:
+        raise ParameterError("--steer-rad", steer_rad, f"manoeuvre {name!r} has no amplitude; its "
+                             f"parameters: {sorted(known)} (--param NAME=VALUE)", "command line")
+    for key in params or {}:
+        if key not in known:
+            raise ParameterError(key, params[key], f"not a parameter of manoeuvre {name!r}; its parameters: "
+                                 f"{sorted(known)} (see `bayesval manoeuvres`)", "--param")
+    return make_manoeuvre(name, **{k: v for k, v in given.items() if v is not None}, **(params or {}))
+
+
+def resolve_for(model: str, manoeuvre: Manoeuvre, payload: float, dt: float,
+                overrides: dict[str, float]) -> Manoeuvre:
+    """A ``target_ay`` manoeuvre with its amplitude set on the model that runs it (ISO 14791)."""
+    def peak(m: Manoeuvre) -> float:
+        run = (simulate_reference(payload, m, dt, overrides) if model == "reference"
+               else simulate_abstract_cli(payload, m, dt, overrides))
+        return float(np.max(np.abs(run["ay1"].values)))
+
+    return resolve_target(manoeuvre, peak)
 
 
 def check_payload(payload: float) -> float:
@@ -77,6 +105,9 @@ def simulate(
     steer_rad: Annotated[float | None, typer.Option(help="Steering amplitude δ (rad).")] = None,
     speed_kmh: Annotated[float | None, typer.Option(help="Target speed (km/h).")] = None,
     duration: Annotated[float | None, typer.Option(help="Duration (s).")] = None,
+    param: Annotated[list[str] | None, typer.Option(
+        "--param", help="Manoeuvre parameter NAME=VALUE in SI units, e.g. frequency=0.4 (repeatable; "
+                        "`bayesval manoeuvres` lists them).")] = None,
     payload: Payload = None,
     set_: SetOverrides = None,
     inputs_from: Annotated[Path | None, typer.Option(
@@ -102,7 +133,8 @@ def simulate(
                                  "only the abstract model takes inputs", "command line")
         given = [o for o, v in (("--manoeuvre", manoeuvre), ("--steer-rad", steer_rad),
                                 ("--speed-kmh", speed_kmh), ("--duration", duration),
-                                ("--payload", payload), ("--dt", dt)) if v is not None]
+                                ("--payload", payload), ("--dt", dt), ("--param", param or None))
+                 if v is not None]
         if given:
             raise ParameterError(given[0], "given with --inputs-from",
                                  "manoeuvre, payload and time step come from the reference run",
@@ -111,8 +143,11 @@ def simulate(
         t = reference_run["time"].values
         step = float(t[1] - t[0])
     else:
-        man = build_manoeuvre(manoeuvre or "ninety-degree-turn", steer_rad, speed_kmh, duration)
+        man = build_manoeuvre(manoeuvre or "ninety-degree-turn", steer_rad, speed_kmh, duration,
+                              parse_assignments(param, "--param"))
         step = DEFAULT_DT if dt is None else dt
+        man.time_grid(step)  # a bad dt is an error before any run
+        man = resolve_for(model, man, p, step, overrides)
     if model == "reference":
         run = simulate_reference(p, man, step, overrides)
     else:
