@@ -110,6 +110,22 @@ class MetricSpec(_Strict):
     functional: str | None = None
 
 
+class ManoeuvreSpec(_Strict):
+    """One manoeuvre of a multi-manoeuvre study (``[[manoeuvres]]``): the manoeuvre ``name``
+    (:data:`bayesval.manoeuvres.MANOEUVRES`), an optional ``label`` (default: the name; it prefixes the
+    metric keys, ``<label>/<metric>``, and must be unique), its ``parameters`` (fields of the manoeuvre)
+    and its ``metrics`` with their ε, as in ``[metrics]``."""
+
+    name: str = Field(min_length=1)
+    label: str | None = Field(default=None, min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
+    parameters: dict[str, float | str] = Field(default_factory=dict)
+    metrics: dict[str, MetricSpec] = Field(min_length=1)
+
+    @property
+    def key(self) -> str:
+        return self.label or self.name
+
+
 class AnalysisSpec(_Strict):
     """How the study decides (checked by :class:`bayesval.study.AnalysisOptions`, which names the line).
 
@@ -258,9 +274,11 @@ class StudySpec(_Strict):
     vehicle: dict[str, float] = Field(default_factory=dict)
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
     manoeuvre: dict[str, float | str] = Field(default_factory=lambda: {"name": "ninety-degree-turn"})
+    # several manoeuvres per sample (ManoeuvreSpec), instead of [manoeuvre] and [metrics]
+    manoeuvres: list[ManoeuvreSpec] = Field(default_factory=list)
     test_cases: list[TestCaseSpec] = Field(min_length=1)
     uncertain: dict[str, DistributionSpec] = Field(min_length=1)
-    metrics: dict[str, MetricSpec] = Field(min_length=1)
+    metrics: dict[str, MetricSpec] = Field(default_factory=dict)
     differences: DifferencesSpec = Field(default_factory=DifferencesSpec)
     timeseries: TimeseriesSpec = Field(default_factory=TimeseriesSpec)
     analysis: AnalysisSpec = Field(default_factory=AnalysisSpec)
@@ -326,7 +344,7 @@ class Study:
                 _scaled(base, tc.factors)
             except ParameterError as exc:
                 raise self.error(("test_cases", i, "factors", exc.field), exc.value, exc.reason) from None
-        _ = self.manoeuvre
+        self._check_manoeuvres()
         for name, dist in s.uncertain.items():
             try:
                 frozen = dist.frozen()
@@ -382,17 +400,39 @@ class Study:
                              f"the index {self.recorded_index.path.name} lists {n} recorded runs; the "
                              f"samples are its rows: ask for at most {n} (or leave samples out)")
 
+    def _check_manoeuvres(self) -> None:
+        """One manoeuvre (``[manoeuvre]`` with ``[metrics]``) or several (``[[manoeuvres]]``), each buildable."""
+        s = self.spec
+        if not s.manoeuvres:
+            if not s.metrics:
+                raise self.error(("metrics",), None, "required key is missing")
+            _ = self.manoeuvre
+            return
+        for key in ("manoeuvre", "metrics"):
+            if key in s.model_fields_set:
+                raise self.error((key,), key, "give either [manoeuvre] and [metrics] or [[manoeuvres]], "
+                                 "each with its own metrics")
+        seen = set()
+        for i, m in enumerate(s.manoeuvres):
+            if m.key in seen:
+                raise self.error(("manoeuvres", i, "label" if m.label else "name"), m.key,
+                                 "two manoeuvres of the study have this label; give each a unique `label`")
+            seen.add(m.key)
+        _ = self.manoeuvre_runs
+
     def _check_metrics(self) -> None:
         try:
             from bayesval import metrics as metrics_module
         except ImportError:  # metrics module not installed: checked when the campaign runs
             return
         known = tuple(getattr(metrics_module, "METRIC_KEYS", ())) + tuple(
-            getattr(metrics_module, "EXTRA_KEYS", ())
-        )
-        for key in self.spec.metrics:
-            if known and key not in known:
-                raise self.error(("metrics", key), key, f"unknown metric; known: {list(known)}")
+            getattr(metrics_module, "EXTRA_KEYS", ())) + tuple(getattr(metrics_module, "STANDARD_KEYS", ()))
+        blocks = ([(("manoeuvres", i, "metrics"), m.metrics) for i, m in enumerate(self.spec.manoeuvres)]
+                  or [(("metrics",), self.spec.metrics)])
+        for path, metrics in blocks:
+            for key in metrics:
+                if known and key not in known:
+                    raise self.error((*path, key), key, f"unknown metric; known: {list(known)}")
 
     # -- derived objects
     @property
@@ -404,13 +444,21 @@ class Study:
         return self.spec.samples
 
     @property
+    def metric_specs(self) -> dict[str, MetricSpec]:
+        """Every compared metric by its key: ``[metrics]``'s keys, or ``<label>/<metric>`` for each
+        manoeuvre of ``[[manoeuvres]]``, in the file's order."""
+        if not self.spec.manoeuvres:
+            return dict(self.spec.metrics)
+        return {f"{m.key}/{k}": spec for m in self.spec.manoeuvres for k, spec in m.metrics.items()}
+
+    @property
     def metric_keys(self) -> tuple[str, ...]:
-        return tuple(self.spec.metrics)
+        return tuple(self.metric_specs)
 
     @property
     def epsilon(self) -> dict[str, float]:
         """Limits ε_x as fractions, by metric key (Table 5.4)."""
-        return {k: m.epsilon for k, m in self.spec.metrics.items()}
+        return {k: m.epsilon for k, m in self.metric_specs.items()}
 
     @property
     def test_case_names(self) -> tuple[str, ...]:
@@ -431,18 +479,33 @@ class Study:
 
     @cached_property
     def manoeuvre(self) -> Manoeuvre:
+        """The study's manoeuvre (the first of ``[[manoeuvres]]`` in a multi-manoeuvre study)."""
+        if self.spec.manoeuvres:
+            return self.manoeuvre_runs[0][1]
         fields = dict(self.spec.manoeuvre)
         name = fields.pop("name", "ninety-degree-turn")
+        return self._build_manoeuvre(("manoeuvre",), str(name), fields, "name")
+
+    @cached_property
+    def manoeuvre_runs(self) -> tuple[tuple[str, Manoeuvre, tuple[str, ...]], ...]:
+        """(metric-key prefix, manoeuvre, its metric keys) per manoeuvre the campaign runs: one with
+        prefix ``""`` for ``[manoeuvre]``, else ``"<label>/"`` for each of ``[[manoeuvres]]``."""
+        if not self.spec.manoeuvres:
+            return (("", self.manoeuvre, tuple(self.spec.metrics)),)
+        return tuple((f"{m.key}/", self._build_manoeuvre(("manoeuvres", i, "parameters"), m.name,
+                                                         dict(m.parameters), ("manoeuvres", i, "name")),
+                      tuple(m.metrics)) for i, m in enumerate(self.spec.manoeuvres))
+
+    def _build_manoeuvre(self, path: tuple, name: str, fields: dict, name_key) -> Manoeuvre:
+        name_path = name_key if isinstance(name_key, tuple) else (*path, name_key)
         try:
             man = make_manoeuvre(str(name), **fields)
         except ParameterError as exc:
-            key = "name" if exc.field == "manoeuvre" else exc.field
-            raise self.error(("manoeuvre", key), exc.value, exc.reason) from None
+            where = name_path if exc.field == "manoeuvre" else (*path, exc.field)
+            raise self.error(where, exc.value, exc.reason) from None
         except TypeError as exc:  # an unknown field of the manoeuvre dataclass
             bad = next((k for k in fields if f"'{k}'" in str(exc)), "?")
-            raise self.error(
-                ("manoeuvre", bad), fields.get(bad), f"unknown field of manoeuvre {name!r}"
-            ) from None
+            raise self.error((*path, bad), fields.get(bad), f"unknown field of manoeuvre {name!r}") from None
         try:
             man.time_grid(self.spec.dt)
         except ParameterError as exc:

@@ -84,7 +84,7 @@ def plan(study: Study, store: CampaignStore, *, resume: bool, chunk_size: int | 
 def check_chunk_memory(study: Study, chunk_size: int, from_option: bool) -> None:
     """A chunk of ``chunk_size`` samples holds at most :data:`MAX_CHUNK_STEPS` samples × time steps."""
     samples = min(chunk_size, study.n_samples)
-    steps = len(study.manoeuvre.time_grid(study.spec.dt))
+    steps = max(len(man.time_grid(study.spec.dt)) for _, man, _ in study.manoeuvre_runs)
     if samples * steps <= MAX_CHUNK_STEPS:
         return
     reason = (f"a chunk of {samples} samples × {steps:,} time steps exceeds {MAX_CHUNK_STEPS:,} sample-steps "

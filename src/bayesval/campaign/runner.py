@@ -130,19 +130,20 @@ def check_study(study: Study) -> None:
     split_uncertain(study, frozenset(ref.uncertain))
 
 
-def _metrics(run: xr.Dataset, study: Study, which: str) -> xr.DataArray:
-    """Study metrics of a run as a (sample, metric) DataArray (units in ``attrs['units']``)."""
+def _metrics(run: xr.Dataset, study: Study, which: str, man, metric_keys: tuple[str, ...]) -> xr.DataArray:
+    """The metrics ``metric_keys`` of a run of ``man`` as a (sample, metric) DataArray (units in
+    ``attrs['units']``)."""
     from bayesval.metrics import EXTRA_KEYS, METRIC_KEYS, compute_metrics
 
-    m = compute_metrics(run, study.manoeuvre, keys=study.metric_keys)  # only what the study uses
-    missing = [k for k in study.metric_keys if k not in m]
+    m = compute_metrics(run, man, keys=metric_keys)  # only what the study uses
+    missing = [k for k in metric_keys if k not in m]
     if missing:
         raise study.error(
             ("metrics", missing[0]),
             missing[0],
             f"compute_metrics does not provide it (has {sorted((*METRIC_KEYS, *EXTRA_KEYS))})",
         )
-    keys = list(study.metric_keys)
+    keys = list(metric_keys)
     # stacked in numpy: xr.concat over the metrics costs more than computing them
     values = np.stack([np.asarray(m[k].values, dtype=float) for k in keys], axis=1)
     return xr.DataArray(
@@ -184,20 +185,102 @@ def _validity(ref_run: xr.Dataset, n: int) -> dict[str, tuple]:
     }
 
 
+def resolved_manoeuvre(study: Study, prefix: str, man):
+    """``man`` with a ``target_ay`` amplitude set on the reference's nominal run (ISO 14791: the steer
+    amplitude is set by the first unit's peak lateral acceleration), the same for every sample and
+    both models; computed once per study object."""
+    from bayesval.manoeuvres import resolve_target
+
+    if not getattr(man, "needs_resolution", False):
+        return man
+    cache = study.__dict__.setdefault("_resolved_manoeuvres", {})
+    if prefix not in cache:
+        ref = reference_for(study)
+        if isinstance(ref, GivenRuns):
+            raise study.error(("manoeuvres",) if study.spec.manoeuvres else ("manoeuvre",), man.name,
+                              "target_ay needs a simulated reference to set the amplitude; give amplitude")
+        to_ref, _ = split_uncertain(study, frozenset(ref.uncertain))
+        nominal = {k: np.array([v]) for k, v in study.nominal_values().items() if k in to_ref}
+
+        def peak(m) -> float:
+            return float(np.max(np.abs(ref.simulate(nominal, m, study.spec.dt)["ay1"].values)))
+
+        cache[prefix] = resolve_target(man, peak)
+    return cache[prefix]
+
+
 def simulate_batch(
     study: Study, samples: dict[str, np.ndarray], labels: np.ndarray, keep: np.ndarray | None = None,
     runs: np.ndarray | None = None,
 ) -> ChunkResult:
     """Run the reference and every test case for the parameter ``samples`` (arrays of equal length)
     labelled by the global sample indices ``labels``; keep full time series where ``keep`` is True.
-    A reference of given runs (:class:`GivenRuns`) loads ``runs`` (default: ``labels``) instead."""
+    A reference of given runs (:class:`GivenRuns`) loads ``runs`` (default: ``labels``) instead.
+
+    Every manoeuvre of the study runs with the same samples; in a multi-manoeuvre study its metrics
+    are named ``<label>/<metric>`` and the per-sample flags combine all manoeuvres (failed: in any;
+    reasons: each prefixed by its manoeuvre); time series are kept for the first manoeuvre only (their
+    time grids differ)."""
+    parts = [(prefix, _simulate_manoeuvre(study, resolved_manoeuvre(study, prefix, man), keys, samples,
+                                          labels, keep if i == 0 else None, runs))
+             for i, (prefix, man, keys) in enumerate(study.manoeuvre_runs)]
+    if len(parts) == 1 and parts[0][0] == "":
+        return parts[0][1]
+    return _combine(parts)
+
+
+def _combine(parts: list[tuple[str, ChunkResult]]) -> ChunkResult:
+    """One chunk of several manoeuvres: metrics side by side as ``<label>/<metric>``, flags combined."""
+    blocks = []
+    for prefix, part in parts:
+        r = part.results
+        blocks.append(r[["x_I", "x_A", "d", "flags"]].assign_coords(
+            metric=[prefix + str(k) for k in r["metric"].values]))
+    ds = xr.concat(blocks, dim="metric", data_vars="all", coords="minimal", compat="override",
+                   join="override")
+    first = parts[0][1].results
+    for name in first.data_vars:
+        if name in ("x_I", "x_A", "d", "flags"):
+            continue
+        if "metric" in first[name].dims:
+            continue
+        ds[name] = first[name]
+    def joined(var: str) -> np.ndarray:
+        out = np.asarray(first[var].values, dtype=object).astype(str).copy()
+        out[:] = ""
+        for prefix, part in parts:
+            v = np.asarray(part.results[var].values, dtype=object).astype(str)
+            tagged = np.where(v != "", np.char.add(prefix.rstrip("/") + ": ", v.astype(str)), "")
+            out = np.where((out != "") & (tagged != ""), np.char.add(np.char.add(out, "; "), tagged),
+                           np.where(out != "", out, tagged))
+        return out
+
+    for flag, reason in (("failed_reference", "failure_reason_reference"),
+                         ("failed_abstract", "failure_reason_abstract")):
+        ds[flag] = (first[flag].dims, np.logical_or.reduce([np.asarray(p.results[flag].values, bool)
+                                                             for _, p in parts]))
+        ds[reason] = (first[reason].dims, joined(reason))
+    ds["validity_reference"] = ("sample", np.bitwise_or.reduce(
+        [np.asarray(p.results["validity_reference"].values, np.int8) for _, p in parts]),
+        first["validity_reference"].attrs)
+    ds["validity_time_reference"] = ("sample", np.fmin.reduce(
+        [np.asarray(p.results["validity_time_reference"].values, float) for _, p in parts]), {"units": "s"})
+    ds["validity_reason_reference"] = ("sample", joined("validity_reason_reference"))
+    return ChunkResult(ds, parts[0][1].timeseries)
+
+
+def _simulate_manoeuvre(
+    study: Study, man, metric_keys: tuple[str, ...], samples: dict[str, np.ndarray], labels: np.ndarray,
+    keep: np.ndarray | None = None, runs: np.ndarray | None = None,
+) -> ChunkResult:
+    """:func:`simulate_batch` for one manoeuvre ``man`` and its ``metric_keys``."""
     from bayesval.vehicles.single_track import simulate_abstract
 
     labels = np.asarray(labels, dtype=np.int64)
     n = labels.size
     ref = reference_for(study)
     to_ref, to_abs = split_uncertain(study, frozenset(ref.uncertain))
-    man, dt = study.manoeuvre, study.spec.dt
+    dt = study.spec.dt
 
     try:
         if isinstance(ref, GivenRuns):
@@ -209,7 +292,7 @@ def simulate_batch(
     if ref_run.sizes.get("sample") != n:
         raise SimulationError(f"reference model returned {ref_run.sizes.get('sample')} samples for {n}")
     ref_run = ref_run.assign_coords(sample=labels)
-    x_i = _metrics(ref_run, study, "reference")
+    x_i = _metrics(ref_run, study, "reference", man, metric_keys)
     inputs = DriveInputs.from_run(ref_run)
     per_sample = {k: np.asarray(samples[k], float) for k in to_abs} or None
 
@@ -232,7 +315,7 @@ def simulate_batch(
                 bad = sampled_value_error(study, exc, to_abs, labels[usable], f"abstract model ({name})")
                 raise (bad or exc) from None
             run = run.assign_coords(sample=labels[usable])
-            metrics = _metrics(run, study, f"abstract ({name})")
+            metrics = _metrics(run, study, f"abstract ({name})", man, metric_keys)
             failed = np.asarray(run["failed"].values, bool)
             reason = np.asarray(run["failure_reason"].values, dtype=object).astype(str)
         else:
@@ -243,9 +326,9 @@ def simulate_batch(
             reason_a.append(reason)
         else:
             full = xr.DataArray(
-                np.full((n, len(study.metric_keys)), np.nan),
+                np.full((n, len(metric_keys)), np.nan),
                 dims=("sample", "metric"),
-                coords={"sample": labels, "metric": list(study.metric_keys)},
+                coords={"sample": labels, "metric": list(metric_keys)},
             )
             if metrics is not None:
                 full.loc[{"sample": labels[usable]}] = metrics.values
@@ -296,7 +379,7 @@ def simulate_batch(
     if "source_dt" in ref_run:  # recorded runs: each run's own step, to tell which were resampled
         ds["source_dt_reference"] = ("sample", np.asarray(ref_run["source_dt"].values, float),
                                      {"units": "s", "long_name": "time step of the recorded reference run"})
-    ds = ds.assign_coords(sample=labels, test_case=tcs, metric=list(study.metric_keys))
+    ds = ds.assign_coords(sample=labels, test_case=tcs, metric=list(metric_keys))
 
     timeseries = {}
     if keep is not None and keep.any():

@@ -282,10 +282,12 @@ def load_campaign(out_dir: str | Path, *, allow_partial: bool = False) -> xr.Dat
         raise ParameterError("out", str(out_dir), "no chunk has been written yet")
     parts = [_results_of(chunk_path(store.out_dir, k)) for k in have]
     ds = xr.concat(parts, dim="sample", join="exact", combine_attrs="drop")
-    eps = m["study"]["metrics"]
+    eps = {**{k: v["epsilon"] for k, v in m["study"]["metrics"].items()},
+           **{f"{man.get('label') or man['name']}/{k}": v["epsilon"]  # [[manoeuvres]]: <label>/<metric>
+              for man in m["study"].get("manoeuvres", []) for k, v in man["metrics"].items()}}
     ds["epsilon"] = (
         "metric",
-        [float(eps[k]["epsilon"]) for k in ds["metric"].values],
+        [float(eps[k]) for k in ds["metric"].values],
         {"units": "1", "long_name": "limit epsilon of the relative difference (Table 5.4)"},
     )
     ds.attrs = {

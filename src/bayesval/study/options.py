@@ -151,12 +151,15 @@ class AnalysisOptions:
             from_file = cls(**file_values, source=study.source)
         except ParameterError as exc:
             raise study.error(("analysis", exc.field), exc.value, exc.reason) from None
-        for key, metric in study.spec.metrics.items():
+        for key, metric in study.metric_specs.items():
             if metric.functional is not None:
                 try:
                     from_file.functional_for(metric.functional)
                 except ParameterError as exc:
-                    raise study.error(("metrics", key, "functional"), exc.value, exc.reason) from None
+                    prefix, _, name = key.rpartition("/")
+                    path = (("metrics", name) if not prefix else
+                            ("manoeuvres", [m.key for m in study.spec.manoeuvres].index(prefix), "metrics", name))
+                    raise study.error((*path, "functional"), exc.value, exc.reason) from None
         return cls(**{**file_values, **changes})
 
     def functional_for(self, spec: str | None, source: str | None = None):

@@ -31,6 +31,14 @@ APPROACHES = ("parameter_estimation", "model_comparison")
 
 
 # ----- the study as run -------------------------------------------------------------------------
+def _metric_label(key: str, labels: dict[str, str]) -> str:
+    """A metric's label; ``<manoeuvre>/<metric>`` (multi-manoeuvre studies) as ``<manoeuvre>: label``."""
+    manoeuvre, _, metric = key.rpartition("/")
+    label = labels.get(metric, metric)
+    return f"{manoeuvre}: {label}" if manoeuvre else label
+
+
+
 @dataclass(frozen=True)
 class StudyInfo:
     """What the analysis and the outputs need from a study config, in plain types."""
@@ -66,12 +74,13 @@ class StudyInfo:
                         for tc in spec.test_cases},
             test_case_descriptions={tc.name: tc.description for tc in spec.test_cases},
             metrics=dict(study.epsilon),
-            metric_labels={k: LABELS.get(k, k) for k in spec.metrics},
-            metric_functionals={k: m.functional for k, m in spec.metrics.items()},
+            metric_labels={k: _metric_label(k, LABELS) for k in study.metric_specs},
+            metric_functionals={k: m.functional for k, m in study.metric_specs.items()},
             uncertain={k: v.model_dump(mode="json") for k, v in spec.uncertain.items()},
             abstract_params=params,
             abstract_param_units={k: UNITS.get(k, "") for k in params},
-            manoeuvre=dict(spec.manoeuvre),
+            manoeuvre=(dict(spec.manoeuvre) if not spec.manoeuvres
+                       else {"manoeuvres": [m.model_dump(mode="json") for m in spec.manoeuvres]}),
             config=spec.model_dump(mode="json"),
             source=study.source,
         )
