@@ -401,7 +401,7 @@ class Study:
                              f"samples are its rows: ask for at most {n} (or leave samples out)")
 
     def _check_manoeuvres(self) -> None:
-        """One manoeuvre (``[manoeuvre]`` with ``[metrics]``) or several (``[[manoeuvres]]``), each buildable."""
+        """One manoeuvre (``[manoeuvre]``, ``[metrics]``) or several (``[[manoeuvres]]``), each buildable."""
         s = self.spec
         if not s.manoeuvres:
             if not s.metrics:

@@ -157,8 +157,8 @@ class AnalysisOptions:
                     from_file.functional_for(metric.functional)
                 except ParameterError as exc:
                     prefix, _, name = key.rpartition("/")
-                    path = (("metrics", name) if not prefix else
-                            ("manoeuvres", [m.key for m in study.spec.manoeuvres].index(prefix), "metrics", name))
+                    index = [m.key for m in study.spec.manoeuvres].index(prefix) if prefix else None
+                    path = ("metrics", name) if not prefix else ("manoeuvres", index, "metrics", name)
                     raise study.error((*path, "functional"), exc.value, exc.reason) from None
         return cls(**{**file_values, **changes})
 
