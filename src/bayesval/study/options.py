@@ -154,12 +154,13 @@ class AnalysisOptions:
             from_file = cls(**file_values, source=study.source)
         except ParameterError as exc:
             raise study.error(("analysis", exc.field), exc.value, exc.reason) from None
-        for key, metric in study.spec.metrics.items():
+        for key, metric in study.metric_specs.items():
             if metric.functional is not None:
                 try:
                     from_file.functional_for(metric.functional)
                 except ParameterError as exc:
-                    raise study.error(("metrics", key, "functional"), exc.value, exc.reason) from None
+                    raise study.error((*_metric_path(study, key), "functional"), exc.value,
+                                      exc.reason) from None
         if study.spec.reference.model != MEASURED_REFERENCE:
             return cls(**{**file_values, **changes})
         # measured runs: the two-sample test decides, on the mean unless the file names a functional
@@ -172,12 +173,13 @@ class AnalysisOptions:
             if exc.field in changes:
                 raise
             raise study.error(("analysis", exc.field), exc.value, exc.reason) from None
-        for key, metric in study.spec.metrics.items():
+        for key, metric in study.metric_specs.items():
             if metric.functional is not None:
                 try:
                     options.check_two_sample(metric.functional)
                 except ParameterError as exc:
-                    raise study.error(("metrics", key, "functional"), exc.value, exc.reason) from None
+                    raise study.error((*_metric_path(study, key), "functional"), exc.value,
+                                      exc.reason) from None
         return options
 
     def check_two_sample(self, spec: str | None = None) -> None:
@@ -225,3 +227,12 @@ class AnalysisOptions:
         for k in ("families", "bias_statistics"):
             out[k] = list(out[k]) if out[k] is not None else None
         return out
+
+
+def _metric_path(study, key: str) -> tuple:
+    """The study-file path of a metric: ``metrics.NAME``, or ``manoeuvres.I.metrics.NAME`` for a key
+    ``<manoeuvre>/<metric>`` of a multi-manoeuvre study."""
+    prefix, _, name = key.rpartition("/")
+    if not prefix:
+        return ("metrics", name)
+    return ("manoeuvres", [m.key for m in study.spec.manoeuvres].index(prefix), "metrics", name)
