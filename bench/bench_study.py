@@ -1,7 +1,9 @@
 """`bayesval demo` in a fresh process: wall time with its stage breakdown, 2 cores.
 
-* the thesis's own study, ``bayesval demo --thesis`` (3 test cases × 8 metrics, the study the
-  restructuring was timed on): target ≤ 20 s;
+* the thesis's own study with the default analysis, ``bayesval run thesis_90deg_turn.toml`` (3 test
+  cases × 8 metrics, the study the restructuring was timed on): target ≤ 20 s; beside it
+  ``bayesval demo --thesis`` (the thesis's rule and priors, whose nuisance priors against their bounds
+  cost the quadrature more);
 * the default demo, calibration first and then 4 test cases: target ≤ 50 s (the 20 s of the
   validation plus the 30 s the calibration may take).
 
@@ -62,10 +64,11 @@ def export(rev: str, where: Path) -> Path:
     return where / "baseline" / "src"
 
 
-def run_demo(cmd: list[str], out: Path, extra: tuple[str, ...] = (), env: dict | None = None
-             ) -> tuple[float, dict, float]:
-    """Wall time [s], results.json and peak resident memory [MB] of one demo in a fresh process."""
-    cmd = [*cmd, "demo", "--out", str(out), *extra]
+def run_demo(cmd: list[str], out: Path, extra: tuple[str, ...] = (), env: dict | None = None,
+             command: tuple[str, ...] = ("demo",)) -> tuple[float, dict, float]:
+    """Wall time [s], results.json and peak resident memory [MB] of one study (``bayesval demo``
+    unless ``command`` says otherwise) in a fresh process."""
+    cmd = [*cmd, *command, "--out", str(out), *extra]
     if os.environ.get("BENCH_STUDY_SAMPLES"):
         cmd += ["--samples", os.environ["BENCH_STUDY_SAMPLES"]]
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
@@ -85,8 +88,11 @@ def main() -> dict:
         t = time.perf_counter()
         subprocess.run([*_bayesval(), "--help"], check=True, capture_output=True)
         startup = time.perf_counter() - t
-        wall, doc, peak = run_demo(_bayesval(), out / "pool", ("--thesis",))
-        wall_serial, doc_serial, _ = run_demo(_bayesval(), out / "in_process", ("--thesis", "-j", "0"))
+        # the thesis's study with today's default analysis: what the baseline's `demo` was
+        thesis = ("run", str(ROOT / "src" / "bayesval" / "studies" / "thesis_90deg_turn.toml"))
+        wall, doc, peak = run_demo(_bayesval(), out / "pool", command=thesis)
+        wall_serial, doc_serial, _ = run_demo(_bayesval(), out / "in_process", ("-j", "0"), command=thesis)
+        thesis_rule_wall, _, _ = run_demo(_bayesval(), out / "thesis_rule", ("--thesis",))
         cal_wall, cal_doc, cal_peak = run_demo(_bayesval(), out / "calibrated")
         stages = doc["run"]["wall_seconds"]
         result = {
@@ -104,6 +110,7 @@ def main() -> dict:
             "decisions": {tc: v["decision"] for tc, v in doc["test_cases"].items()},
             "same_decisions_in_process": all(doc_serial["test_cases"][tc]["decision"] == v["decision"]
                                              for tc, v in doc["test_cases"].items()),
+            "thesis_rule_demo_wall_seconds": thesis_rule_wall,   # demo --thesis: the thesis's priors too
             "calibrated_demo": {
                 "wall_seconds": cal_wall,
                 "peak_memory_mb": cal_peak,
