@@ -81,6 +81,8 @@ class JointResult:
             "p_h0": self.p_h0, "p_h0_bound": self.posterior.bound, "kappa": self.kappa,
             "decision": self.decision, "threshold": self.threshold,
             "marginal_p_h0": {k: p.p0 for k, p in self.marginals.items()},
+            # "lower"/"upper" where every draw fell on one side: a bound (1/(draws + 1) from 0 or 1)
+            "marginal_p_h0_bound": {k: p.bound for k, p in self.marginals.items()},
             "product_of_marginals": self.product, "smallest_marginal": self.smallest_marginal,
             "share_all_within_eps": self.share_all_within, "draws": self.draws, "method": self.method,
             "log10_bf01": None, "log10_bf01_reason": NO_PRIOR, "notes": self.notes,
