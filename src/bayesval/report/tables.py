@@ -222,8 +222,18 @@ def mc_decision_table(case: TestCaseRecord) -> Table:
                   "In thesis decision"], rows, notes)
 
 
+def bound_text(p: float, bound: str | None, digits: int = 3) -> str:
+    """A probability, or a bound on it ("≥ 0.9997" rounded down, "≤ 1.25e-04" up, so that rounding
+    never claims more than the bound): ``bound`` is "lower", "upper" or None."""
+    if bound is None:
+        return fmt(p, digits)
+    if bound == "lower":
+        return "≥ " + (f"{math.floor(p * 1e4) / 1e4:.4f}" if p > 0.999 else fmt(p, digits))
+    return "≤ " + fmt(p, digits)
+
+
 def _p_text(f) -> str:
-    return {"lower": "≥ ", "upper": "≤ "}.get(f.p_h0_bound or "", "") + fmt(f.p_h0, 3)
+    return bound_text(f.p_h0, f.p_h0_bound)
 
 
 def _bf_text(f) -> str:
@@ -284,11 +294,12 @@ def verdict_table(case: TestCaseRecord) -> Table:
     j = case.joint
     if j is not None:
         bound = {"lower": "≥ ", "upper": "≤ "}.get(j.posterior.bound or "", "")
+        p_all = bound_text(j.p_h0, j.posterior.bound)
         rows.append(["Jointly: every metric in the decision", "all of the above", percent(j.share_all_within),
-                     "–", "–", bound + fmt(j.p_h0, 3), "–", "–", bound + percent(j.kappa, 1),
+                     "–", "–", p_all, "–", "–", bound + percent(j.kappa, 1),
                      j.decision.capitalize(), "", "", "beside"])
         notes[len(rows) - 1] = [
-            f"P(every H0 | d) = {bound}{fmt(j.p_h0, 3)} on the {j.n} samples usable in all "
+            f"P(every H0 | d) {p_all if bound else '= ' + p_all} on the {j.n} samples usable in all "
             f"{len(j.names)} metrics (Bayesian bootstrap, one weight vector for all): against "
             f"{fmt(j.product, 3)} if they were independent and {fmt(j.smallest_marginal, 3)} for the "
             "weakest alone; shown beside the final decision, which §5.4.2.3 takes metric by metric"]
