@@ -329,3 +329,12 @@ def test_symlog_ticks_are_few_and_inside_the_range():
         ticks = figures.symlog_ticks(lo, hi)
         assert 1 <= len(ticks) <= 5 and all(lo <= t <= hi for t in ticks)
         assert (0.0 in ticks) == (lo <= 0 <= hi)
+
+
+def test_prior_sensitivity_grid_draws_every_metric_and_marks_flips():
+    cases = [("thesis's", 2.0, "valid", False), ("U(0, 0.5)", 0.5, "inconclusive", True),
+             ("wider", None, None, False)]
+    rows = [{"prior": p, "log10_bf01": v, "decision": dec, "flips": flip} for p, v, dec, flip in cases]
+    png = figures.prior_sensitivity_grid([{"label": "a", "rows": rows}, {"label": "b", "rows": None}])
+    img = Image.open(io.BytesIO(png))
+    assert img.format == "PNG" and img.size[0] > 300

@@ -1090,3 +1090,42 @@ def _eps_scan_figure(items: Sequence[dict[str, Any]]) -> Figure:
         handles.update(markers)
     g.key(handles)
     return g.fig
+
+
+def prior_sensitivity_grid(items: Sequence[dict[str, Any]]) -> bytes:
+    """Beyond the thesis: the thesis's log10 B01 of each metric under each prior of the sensitivity
+    study (:mod:`bayesval.hypothesis.prior_sensitivity`), one marker per prior coloured by its
+    decision, the first (the thesis's priors) as a line across the panel; a flip drawn as a cross.
+    Each item: ``label`` and ``rows`` (the results.json ``thesis.prior_sensitivity``, or None)."""
+    return _png(_prior_sensitivity_figure(items))
+
+
+@_styled
+def _prior_sensitivity_figure(items: Sequence[dict[str, Any]]) -> Figure:
+    titles = [it["label"] for it in items]
+    markers = {**{dec: Patch(color=colour) for dec, colour in DECISION_COLOURS.items()},
+               "thesis's priors": Line2D([], [], color="black", lw=1.0, ls="--"),
+               "decision flips": Line2D([], [], ls="", marker="x", color="black", ms=6)}
+    g = _grid(titles, key=list(markers), xlabel="prior", ylabel="log10 B01")
+    for ax, it in zip(g.axes, items, strict=False):
+        rows = [r for r in (it.get("rows") or []) if r.get("log10_bf01") is not None]
+        if not rows:
+            _no_data(ax, "no prior sensitivity")
+            continue
+        x = np.arange(len(rows))
+        y = np.array([r["log10_bf01"] for r in rows], float)
+        ax.axhline(y[0], color="black", lw=1.0, ls="--")
+        ax.axhline(0, color="0.6", lw=0.6)
+        for xi, yi, r in zip(x, y, rows, strict=True):
+            ax.scatter([xi], [yi], s=26, color=DECISION_COLOURS.get(r.get("decision"), "0.5"), zorder=3,
+                       marker="x" if r.get("flips") else "o")
+        ax.set_yscale("symlog", linthresh=1.0)
+        lo, hi = min(float(y.min()), 0.0), max(float(y.max()), 0.0)
+        ax.yaxis.set_major_locator(ticker.FixedLocator(symlog_ticks(lo, hi)))
+        ax.yaxis.set_major_formatter(_COMPACT)
+        ax.yaxis.set_minor_locator(ticker.NullLocator())
+        ax.set_xticks(x)
+        ax.set_xticklabels([str(i + 1) for i in x])
+        ax.set_xlim(-0.5, len(rows) - 0.5)
+    g.key(markers)
+    return g.fig

@@ -63,7 +63,7 @@ def _functional_item(m) -> dict[str, Any]:
 def _figures_for_test_case(case: TestCaseRecord, prior_h0: float,
                            covariate: str | None) -> dict[str, tuple[Callable[..., bytes], tuple]]:
     """The figure grids of one test case as (figure function, its arguments), to be rendered."""
-    hist, ppc, post, mi, dvx, scan, fun = [], [], [], [], [], [], []
+    hist, ppc, post, mi, dvx, scan, fun, sens = [], [], [], [], [], [], [], []
     for m in case.metrics.values():
         f = m.figures
         fun.append(_functional_item(m))
@@ -81,6 +81,8 @@ def _figures_for_test_case(case: TestCaseRecord, prior_h0: float,
                    "decision": mc.decision if mc else "inconclusive"})
         if covariate:
             dvx.append({"label": m.label, "d": m.d, "x": m.covariates.get(covariate), "eps": m.eps})
+        sensitivity = m.thesis.prior_sensitivity if m.thesis else None
+        sens.append({"label": m.label, "rows": sensitivity.to_dict() if sensitivity else None})
         thesis_scan = m.thesis.eps_scan if m.thesis else None
         scan.append({"label": m.label, "scan": thesis_scan.to_dict() if thesis_scan else None, "eps": m.eps})
     out = {
@@ -93,6 +95,8 @@ def _figures_for_test_case(case: TestCaseRecord, prior_h0: float,
     }
     if covariate:
         out["d_vs_x"] = (figures.d_vs_covariate, (dvx, covariate))
+    if any(s["rows"] for s in sens):
+        out["prior_sensitivity"] = (figures.prior_sensitivity_grid, (sens,))
     if case.validity_domain:
         out["validity_domain"] = validity_figure(case)
     if any(m.measured is not None for m in case.metrics.values()):
@@ -311,6 +315,11 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
         sensitivity = tables.prior_sensitivity_table(case)
         if sensitivity.rows:
             parts.append(tables.to_html(sensitivity))
+            n_priors = len(sensitivity.columns) - 2
+            parts.append(_p(f"Markers: log10 B01 under priors 1 … {n_priors}, the table's columns in "
+                            "order (1: the thesis's), coloured by the decision; a cross where it differs "
+                            "from the decision under the thesis's priors."))
+            parts.append(_img(fig["prior_sensitivity"], f"{name} prior sensitivity"))
         parts.append("<h3>The thesis's log10 B01 and decisions as functions of ε (beyond the thesis)</h3>")
         parts.append(_p("Markers below each curve: decision at that ε (green valid, yellow inconclusive, red "
                         "invalid); circles model comparison, squares parameter estimation; dotted line: the "
