@@ -2,7 +2,7 @@
 and the evidence weights of family averaging beside ArviZ's PSIS-LOO stacking weights.
 
 * baseline: parameter estimation + model comparison on θ_l for the demo's chosen family, warm
-  (imports and compilation done) with the quadrature caches cleared;
+  (imports and compilation done), each call with its own quadrature;
 * Bayesian bootstrap (family "none"), 4000 draws, n = 1000, per functional (target ≤ 50 ms);
 * one family (the demo's), per functional; family averaging over the top 5 (target ≤ 1 s per
   metric warm), the ranking given (the study ranks anyway) and timed apart;
@@ -46,21 +46,11 @@ def _datasets() -> dict[str, tuple[np.ndarray, float, str]]:
     return out
 
 
-def _clear_caches() -> None:
-    """Empty the quadrature's per-dataset caches, so that every timed call integrates afresh."""
-    from bayesval.hypothesis import marginal
-
-    for name in dir(marginal):
-        obj = getattr(marginal, name)
-        if name.endswith("_CACHE") and isinstance(obj, dict):
-            obj.clear()
-
-
-def _timed(fn, reps: int = 1, clear: bool = True) -> float:
+def _timed(fn, reps: int = 1) -> float:
+    """Mean wall time [s] of ``fn()``; every call integrates afresh (a call without a shared
+    ``EvidenceSet`` builds its own quadrature: there are no module-level caches)."""
     total = 0.0
     for _ in range(reps):
-        if clear:
-            _clear_caches()
         t = time.perf_counter()
         fn()
         total += time.perf_counter() - t
@@ -114,6 +104,17 @@ def _stacking(key, y, eps, ranking) -> dict:
          "pareto_k_warning": bool(stack.loc[row.family, "warning"])} for row in avg.families]}
 
 
+def _family_seconds(family_functional, y, fam, f, eps) -> float | None:
+    """Seconds of one family's functional, or None where the family does not define it (the mean of
+    a Cauchy: the study passes over such a family too)."""
+    from bayesval.errors import ParameterError
+
+    try:
+        return _timed(lambda: family_functional(y, fam, f, eps, random_seed=0))
+    except ParameterError:
+        return None
+
+
 def main() -> dict:
     warnings.filterwarnings("ignore")
     from bayesval.hypothesis.averaging import averaged_functional
@@ -126,7 +127,7 @@ def main() -> dict:
     _baseline(y0, fam0, eps0)                                         # warm-up: imports, compilation
     for f in FUNCTIONALS:
         bootstrap_functional(y0, f, eps0, random_seed=0)
-        family_functional(y0, fam0, f, eps0, random_seed=0)
+        _family_seconds(family_functional, y0, fam0, f, eps0)
 
     rows = []
     for key, (y, eps, fam) in data.items():
@@ -134,9 +135,8 @@ def main() -> dict:
                "baseline_location_seconds": _timed(lambda y=y, fam=fam, eps=eps: _baseline(y, fam, eps))}
         for f in FUNCTIONALS:
             row[f"bootstrap_{f}_seconds"] = _timed(
-                lambda y=y, f=f, eps=eps: bootstrap_functional(y, f, eps, random_seed=0), reps=5, clear=False)
-            row[f"family_{f}_seconds"] = _timed(
-                lambda y=y, f=f, eps=eps, fam=fam: family_functional(y, fam, f, eps, random_seed=0))
+                lambda y=y, f=f, eps=eps: bootstrap_functional(y, f, eps, random_seed=0), reps=5)
+            row[f"family_{f}_seconds"] = _family_seconds(family_functional, y, fam, f, eps)
         rows.append(row)
 
     averaged = []
@@ -166,7 +166,7 @@ def main() -> dict:
         stacking.append(_stacking(key, y, eps, rank_families(y)))
 
     def med(name, rs=rows):
-        return statistics.median(r[name] for r in rs)
+        return statistics.median(r[name] for r in rs if r[name] is not None)
 
     base = med("baseline_location_seconds")
     summary = {"baseline_location_seconds_median": base}
