@@ -154,13 +154,7 @@ class AnalysisOptions:
             from_file = cls(**file_values, source=study.source)
         except ParameterError as exc:
             raise study.error(("analysis", exc.field), exc.value, exc.reason) from None
-        for key, metric in study.metric_specs.items():
-            if metric.functional is not None:
-                try:
-                    from_file.functional_for(metric.functional)
-                except ParameterError as exc:
-                    raise study.error((*_metric_path(study, key), "functional"), exc.value,
-                                      exc.reason) from None
+        _each_metric_functional(study, from_file.functional_for)
         if study.spec.reference.model != MEASURED_REFERENCE:
             return cls(**{**file_values, **changes})
         # measured runs: the two-sample test decides, on the mean unless the file names a functional
@@ -173,13 +167,7 @@ class AnalysisOptions:
             if exc.field in changes:
                 raise
             raise study.error(("analysis", exc.field), exc.value, exc.reason) from None
-        for key, metric in study.metric_specs.items():
-            if metric.functional is not None:
-                try:
-                    options.check_two_sample(metric.functional)
-                except ParameterError as exc:
-                    raise study.error((*_metric_path(study, key), "functional"), exc.value,
-                                      exc.reason) from None
+        _each_metric_functional(study, options.check_two_sample)
         return options
 
     def check_two_sample(self, spec: str | None = None) -> None:
@@ -236,3 +224,14 @@ def _metric_path(study, key: str) -> tuple:
     if not prefix:
         return ("metrics", name)
     return ("manoeuvres", [m.key for m in study.spec.manoeuvres].index(prefix), "metrics", name)
+
+
+def _each_metric_functional(study, check) -> None:
+    """``check(spec)`` of every metric's own ``functional`` entry; a ParameterError becomes an error at
+    that entry's key and line in the study file."""
+    for key, metric in study.metric_specs.items():
+        if metric.functional is not None:
+            try:
+                check(metric.functional)
+            except ParameterError as exc:
+                raise study.error((*_metric_path(study, key), "functional"), exc.value, exc.reason) from None
