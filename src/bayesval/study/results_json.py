@@ -15,6 +15,7 @@ from typing import Any
 from bayesval.errors import ParameterError
 from bayesval.serialize import jsonable
 from bayesval.study.records import MetricRecord, StudyResult
+from bayesval.study.validity_domain import FIGURE_ONLY
 
 SCHEMA_VERSION = "2.0"
 
@@ -140,7 +141,7 @@ def document(result: StudyResult) -> dict[str, Any]:
                 "joint": tc.joint.to_dict() if tc.joint is not None else None,
                 "joint_reason": tc.joint_reason,
                 "metrics": {k: metric_document(m) for k, m in tc.metrics.items()},
-                **({"validity_domain": {k: {f: v for f, v in dom.items() if f != "curve"}
+                **({"validity_domain": {k: {f: v for f, v in dom.items() if f not in FIGURE_ONLY}
                                         for k, dom in tc.validity_domain.items()}}
                    if tc.validity_domain is not None else {}),
             }

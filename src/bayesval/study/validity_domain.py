@@ -10,6 +10,8 @@ all test cases and metrics at once. A point where d is not finite counts as not 
 inside one grid cell (d dipping under ε and back within 1/(grid − 1) of the range) are not seen.
 
 ``valid_share``: the probability mass of the intervals under the parameter's distribution.
+With two or more uncertain parameters :func:`study_validity_domain` hands over to the Gaussian-process
+metamodel of :mod:`bayesval.study.validity_metamodel`.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ import numpy as np
 
 from bayesval.errors import ParameterError
 
+#: a record's entries that only feed the report's figures (not written to results.json)
+FIGURE_ONLY = ("curve", "map")
 #: the method string recorded in results.json
 METHOD = "root finding: grid of {grid} points, bisection of each crossing to {xtol:.3g}"
 #: quantiles that bound the range of a parameter whose distribution has unbounded support
@@ -85,21 +89,27 @@ def validity_intervals(evaluate: EvaluateD, lo: float, hi: float, eps: Mapping[A
     return out
 
 
-def study_validity_domain(study, grid: int = 33, xtol: float | None = None) -> dict[str, dict[str, dict]]:
+def study_validity_domain(study, grid: int = 33, xtol: float | None = None,
+                          **metamodel: Any) -> dict[str, dict[str, dict]]:
     """``{TC: {metric: {"intervals": {parameter: [[lo, hi], ...]}, "valid_share", "method", "range",
     "epsilon", "curve"}}}`` of a study with exactly one uncertain parameter (``curve``: x and d on
-    the grid, for the figure; not written to results.json)."""
+    the grid, for the figure; not written to results.json). With several, the records of
+    :func:`bayesval.study.validity_metamodel.study_metamodel_domain` (``metamodel``: its options)."""
     from bayesval.campaign.plugins import reference_for
     from bayesval.campaign.runner import simulate_batch
     from bayesval.vehicles.protocol import GivenRuns
 
     names = list(study.spec.uncertain)
-    if len(names) != 1:
-        raise ParameterError("uncertain", names, "the exact validity domain needs exactly one uncertain "
-                             "parameter (with several, a metamodel would be needed)", study.source)
     if isinstance(reference_for(study), GivenRuns):
         raise ParameterError("reference.model", study.spec.reference.model,
                              "recorded runs cannot be run at new parameter values", study.source)
+    if not names:
+        raise ParameterError("uncertain", names, "the validity domain needs an uncertain parameter",
+                             study.source)
+    if len(names) > 1:   # several: the Gaussian-process metamodel
+        from bayesval.study.validity_metamodel import study_metamodel_domain
+
+        return study_metamodel_domain(study, **metamodel)
     name = names[0]
     dist = study.spec.uncertain[name].frozen()
     lo, hi = parameter_range(dist)
