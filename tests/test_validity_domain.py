@@ -80,15 +80,14 @@ def test_one_crossing_of_a_known_function_is_found_to_xtol():
     assert got["always"]["intervals"] == [[0.0, 1.0]]
 
 
-def test_range_of_unbounded_distributions_and_one_parameter_only(study):
+def test_range_of_unbounded_distributions_and_no_uncertain_parameter(study):
     lo, hi = parameter_range(scipy.stats.norm(2.0, 0.5))
     assert lo == pytest.approx(2.0 - 0.5 * 3.090232, rel=1e-6) and hi == pytest.approx(2.0 + 0.5 * 3.090232)
-    two = study.spec.model_copy(update={"uncertain": {**study.spec.uncertain,
-                                                      "mu_road": study.spec.uncertain["payload_fraction"]}})
+    none = study.spec.model_copy(update={"uncertain": {}})
     from bayesval.campaign.config import Study
 
     with pytest.raises(ParameterError):
-        study_validity_domain(Study(two, study.source))
+        study_validity_domain(Study(none, study.source))
 
 
 def test_the_sentence():

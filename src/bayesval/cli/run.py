@@ -89,8 +89,9 @@ def run(
     analysis_workers: AnalysisWorkers = None,
     progress: ShowProgress = True,
     validity_domain: Annotated[bool, typer.Option(
-        "--validity-domain", help="Also the intervals of the (one) uncertain parameter where d <= eps, per "
-        "test case and metric, by root finding on the models.")] = False,
+        "--validity-domain", help="Also where d <= eps, per test case and metric: with one uncertain "
+        "parameter its intervals by root finding on the models; with several the valid shares by a "
+        "Gaussian-process metamodel.")] = False,
 ) -> None:
     """Run a validation study end to end: campaign, likelihoods, hypothesis tests, report."""
     from bayesval.campaign import load_study

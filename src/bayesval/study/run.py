@@ -159,7 +159,8 @@ def run_study(
     validity_domain:
         Also find, by root finding on the models, the intervals of the (one) uncertain parameter where
         d ≤ ε per test case and metric (:mod:`bayesval.study.validity_domain`; about 3 s for the
-        default study, timed as ``validity_domain``).
+        default study, timed as ``validity_domain``); with several uncertain parameters, the valid
+        shares of a Gaussian-process metamodel (:mod:`bayesval.study.validity_metamodel`).
     """
     from bayesval.campaign import load_study, run_campaign
 

@@ -18,7 +18,8 @@ Method (:func:`gp_validity_domain`), in the unit hypercube u ∈ [0, 1]^k of the
    bound for the Sobol' draws);
 4. ``rounds`` adaptive rounds (active learning near the boundary): ``n_add`` new runs at the draws where
    P(1 − P) is largest — taken in turn over the keys still undecided, kept apart from each other —
-   then every key is refitted;
+   then every key is refitted (the kernel's hyper-parameters kept between rounds, optimised again
+   after the last);
 5. held-out check: RMSE and largest |μ − d| on the held-out runs, and whether that largest error is
    below ε (``error_below_epsilon``).
 
@@ -60,14 +61,16 @@ def _kernel(k: int):
             + WhiteKernel(1e-6, (1e-10, 1e-2)))
 
 
-def fit_gp(u: np.ndarray, y: np.ndarray, kernel=None, seed: int = 0):
+def fit_gp(u: np.ndarray, y: np.ndarray, kernel=None, seed: int = 0, optimise: bool = True):
     """A ``GaussianProcessRegressor`` of y on the unit-cube points u (n, k), finite y only; ``kernel``
-    (a fitted one, to warm-start a refit) or the default of :func:`_kernel`."""
+    (a fitted one, to warm-start a refit, or kept as it is with ``optimise=False``) or the default of
+    :func:`_kernel` (optimised from two starts)."""
     from sklearn.gaussian_process import GaussianProcessRegressor
 
     ok = np.isfinite(y)
     gp = GaussianProcessRegressor(kernel=_kernel(u.shape[1]) if kernel is None else kernel, normalize_y=True,
-                                  n_restarts_optimizer=2 if kernel is None else 0, random_state=seed)
+                                  n_restarts_optimizer=1 if kernel is None else 0, random_state=seed,
+                                  optimizer="fmin_l_bfgs_b" if optimise else None)
     from sklearn.exceptions import ConvergenceWarning
 
     with warnings.catch_warnings():
@@ -149,6 +152,7 @@ def gp_validity_domain(distributions: Mapping[str, Any], evaluate: EvaluateD, ep
     d_hold = run(u_hold)
     gps = {key: fit_gp(u_fit, d_fit[key], seed=seed) for key in keys}
     history: list[dict[str, Any]] = []
+    refitted = False
     for _ in range(int(rounds)):
         probs = {key: p_valid(gps[key], u_mc, eps[key])[2] for key in keys}
         scores = {key: p * (1 - p) for key, p in probs.items()}
@@ -161,6 +165,11 @@ def gp_validity_domain(distributions: Mapping[str, Any], evaluate: EvaluateD, ep
         d_new = run(u_new)
         u_fit = np.vstack([u_fit, u_new])
         d_fit = {key: np.concatenate([d_fit[key], d_new[key]]) for key in keys}
+        # between rounds the hyper-parameters are kept (the cost is their optimisation); re-optimised last
+        gps = {key: fit_gp(u_fit, d_fit[key], kernel=gps[key].kernel_, seed=seed, optimise=False)
+               for key in keys}
+        refitted = True
+    if refitted:
         gps = {key: fit_gp(u_fit, d_fit[key], kernel=gps[key].kernel_, seed=seed) for key in keys}
     method = METHOD.format(fit=u_fit.shape[0], n0=n_initial, rounds=int(rounds), add=n_add, mc=n_mc,
                            holdout=n_holdout)
