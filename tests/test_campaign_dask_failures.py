@@ -79,7 +79,7 @@ def test_a_scheduler_that_does_not_answer_is_one_line_after_the_documented_wait(
     for needle in (address, "no Dask scheduler answered within 1 s", "--scheduler"):
         assert needle in lines[0], needle
     # the cause as Dask gives it: refused at once, or (on a loaded machine) no answer within the wait
-    assert "Connection refused" in lines[0] or "Timed out" in lines[0], lines[0]
+    assert any(cause in lines[0] for cause in ("Connection refused", "Timed out", "TimeoutError")), lines[0]
     assert "Traceback" not in res.output and res.stdout == ""
     assert not out.exists()  # connected before anything is written
 
