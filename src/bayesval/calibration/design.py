@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from bayesval.campaign.config import DistributionSpec, Study
+from bayesval.campaign.config import BUILTIN_ABSTRACT, DistributionSpec, Study
 from bayesval.errors import ParameterError
 from bayesval.manoeuvres import ConstantSteer, Manoeuvre, StepSteer, make_manoeuvre
 from bayesval.vehicles.params import CORNERING, LOAD_SENSITIVITY, AbstractParams
@@ -226,6 +226,11 @@ def make_design(study: Study, *, params: list[str] | None = None, manoeuvres: li
     """The calibration design of ``study`` (``[calibration]``), with the command line's ``params``
     (entries ``NAME`` or ``NAME=NAME...``), ``manoeuvres`` (labels), ``draws`` and ``seed`` in place
     of the study's where given."""
+    if study.spec.abstract.model != BUILTIN_ABSTRACT:
+        raise study.error(("abstract", "model"), study.spec.abstract.model,
+                          "bayesval calibrate estimates the built-in single-track model's parameters; "
+                          "calibrate your own abstract model yourself and give its values in "
+                          "[abstract.params]")
     spec = study.spec.calibration
     base = study.abstract_params().as_dict()
     entries = list(params) if params else (list(spec.params) or list(DEFAULT_PARAMS))

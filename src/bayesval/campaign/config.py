@@ -47,6 +47,9 @@ RECORDED_REFERENCE = "recorded"
 #: (:mod:`bayesval.campaign.measured`); the abstract model's campaign is driven by the built-in reference
 MEASURED_REFERENCE = "measured"
 
+#: ``[abstract] model`` of the built-in single-track model (:mod:`bayesval.campaign.abstract`).
+BUILTIN_ABSTRACT = "builtin"
+
 #: most Monte Carlo samples of a study (the thesis uses 1000; the campaign plans all of them at once)
 MAX_SAMPLES = 10_000_000
 
@@ -209,6 +212,23 @@ class ReferenceSpec(_Strict):
         return spec
 
 
+class AbstractSpec(_Strict):
+    """``[abstract]``: the abstract model under validation. ``model = "builtin"`` (the single-track
+    model, parameters in ``[vehicle]``) or a user class ``"package.module:Class"`` /
+    ``"path/to/file.py:Class"`` (relative to the study file) whose keyword arguments are ``params``
+    and which test cases override (:mod:`bayesval.campaign.abstract`)."""
+
+    model: str = BUILTIN_ABSTRACT
+    params: dict[str, float | int | bool | str] = Field(default_factory=dict)
+
+    @field_validator("model")
+    @classmethod
+    def _shape(cls, spec: str) -> str:
+        if spec != BUILTIN_ABSTRACT and not re.fullmatch(r".+:[A-Za-z_][A-Za-z0-9_]*", spec):
+            raise ValueError(f"expected {BUILTIN_ABSTRACT!r}, 'module:Class' or 'file.py:Class'")
+        return spec
+
+
 class DifferencesSpec(_Strict):
     """Guards of the relative difference d = |x_A − x_I| / |x_I| (Eq. 4.1): where
     |x_I| ≤ ``zero_tolerance`` the study either stops with an error naming metric and sample
@@ -278,6 +298,7 @@ class StudySpec(_Strict):
     chunk_size: int = Field(default=100, gt=0)
     vehicle: dict[str, float] = Field(default_factory=dict)
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
+    abstract: AbstractSpec = Field(default_factory=AbstractSpec)
     manoeuvre: dict[str, float | str] = Field(default_factory=lambda: {"name": "ninety-degree-turn"})
     # several manoeuvres per sample (ManoeuvreSpec), instead of [manoeuvre] and [metrics]
     manoeuvres: list[ManoeuvreSpec] = Field(default_factory=list)
@@ -342,6 +363,8 @@ class Study:
             if both:
                 raise self.error(("test_cases", i, "factors", both[0]), tc.factors[both[0]],
                                  "also given in overrides; give a parameter one or the other")
+            if s.abstract.model != BUILTIN_ABSTRACT:  # a user class's keywords: checked by the class
+                continue
             try:
                 base.with_overrides(**tc.overrides)
             except ParameterError as exc:
@@ -383,6 +406,22 @@ class Study:
             from bayesval.campaign.fmu import fmu_setup
 
             fmu_setup(self)
+        self._check_abstract()
+
+    def _check_abstract(self) -> None:
+        """A user abstract model is loaded and built for every test case (its keywords, the protocol);
+        the built-in one takes no ``[abstract.params]`` (its parameters are ``[vehicle]``)."""
+        spec = self.spec.abstract
+        if spec.model == BUILTIN_ABSTRACT:
+            if spec.params:
+                key = next(iter(spec.params))
+                raise self.error(("abstract", "params", key), spec.params[key],
+                                 "only for a user abstract model; the built-in model's parameters are "
+                                 "set in [vehicle]")
+            return
+        from bayesval.campaign.abstract import make_abstract_models
+
+        make_abstract_models(self)
 
     def _check_recorded(self) -> None:
         """Recorded runs: the index is read and checked, and the samples are its rows (``samples``
@@ -576,7 +615,33 @@ class Study:
         index = getattr(self, "recorded_index", None)
         if index is not None:  # the recorded runs are data the numbers come from
             payload += index.digest()
+        payload += self._user_code_digest()
         return hashlib.sha256((payload + code_fingerprint()).encode()).hexdigest()
+
+    def _user_code_digest(self) -> str:
+        """SHA-256 of the source files of the study's user classes (reference, abstract model): an
+        edited class computes other numbers."""
+        from bayesval.campaign.plugins import class_digest, load_reference_class
+
+        out = ""
+        for field, spec in (("reference.model", self.spec.reference.model),
+                            ("abstract.model", self.spec.abstract.model)):
+            if ":" in spec:
+                out += class_digest(load_reference_class(spec, self.base_dir, self.source, field=field))
+        return out
+
+    def test_case_changes(self) -> dict[str, dict[str, float]]:
+        """What each test case sets, by name: its ``factors`` as the values they give, and its
+        ``overrides`` (for a user abstract model, of its keyword arguments)."""
+        if self.spec.abstract.model != BUILTIN_ABSTRACT:
+            from bayesval.campaign.abstract import test_case_arguments
+
+            args = test_case_arguments(self)
+            return {tc.name: {k: args[tc.name][k] for k in (*tc.factors, *tc.overrides)}
+                    for tc in self.spec.test_cases}
+        params = self.abstract_params().as_dict()
+        return {tc.name: {**{k: params[k] * f for k, f in tc.factors.items()}, **tc.overrides}
+                for tc in self.spec.test_cases}
 
     def __repr__(self) -> str:
         return f"Study({self.name!r}, samples={self.n_samples}, test_cases={list(self.test_case_names)})"

@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.util
+import inspect
 import sys
 from pathlib import Path
 
@@ -31,18 +32,20 @@ from bayesval.errors import ParameterError
 from bayesval.vehicles.protocol import ReferenceModel
 
 
-def load_reference_class(spec: str, base_dir: Path | None = None, source: str | None = None) -> type:
-    """The class named by ``"module:Class"`` or ``"file.py:Class"``; errors name ``reference.model``."""
+def load_reference_class(spec: str, base_dir: Path | None = None, source: str | None = None,
+                         field: str = "reference.model") -> type:
+    """The class named by ``"module:Class"`` or ``"file.py:Class"``; errors name ``field`` (the study
+    key it came from: ``reference.model`` or ``abstract.model``)."""
     module_name, _, class_name = spec.rpartition(":")
     if not module_name or not class_name:
-        raise ParameterError("reference.model", spec, "expected 'module:Class' or 'file.py:Class'", source)
+        raise ParameterError(field, spec, "expected 'module:Class' or 'file.py:Class'", source)
     try:
         if module_name.endswith(".py"):
             path = Path(module_name)
             if not path.is_absolute() and base_dir is not None:
                 path = base_dir / path
             if not path.is_file():
-                raise ParameterError("reference.model", spec, f"file {path} does not exist", source)
+                raise ParameterError(field, spec, f"file {path} does not exist", source)
             unique = "bayesval_user_reference_" + hashlib.sha1(str(path.resolve()).encode()).hexdigest()[:12]
             module = sys.modules.get(unique)
             if module is None:
@@ -56,12 +59,22 @@ def load_reference_class(spec: str, base_dir: Path | None = None, source: str | 
         raise
     except Exception as exc:
         raise ParameterError(
-            "reference.model", spec, f"cannot import {module_name}: {type(exc).__name__}: {exc}", source
+            field, spec, f"cannot import {module_name}: {type(exc).__name__}: {exc}", source
         ) from None
     cls = getattr(module, class_name, None)
     if not isinstance(cls, type):
-        raise ParameterError("reference.model", spec, f"{module_name} has no class {class_name}", source)
+        raise ParameterError(field, spec, f"{module_name} has no class {class_name}", source)
     return cls
+
+
+def class_digest(cls: type) -> str:
+    """SHA-256 of the source file that defines the user class ``cls`` (part of a study's fingerprint:
+    an edited user model computes other numbers); empty for a class without a source file."""
+    try:
+        path = inspect.getsourcefile(cls)
+    except TypeError:  # a built-in or compiled class
+        return ""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest() if path else ""
 
 
 def make_reference(study: Study) -> ReferenceModel:

@@ -6,25 +6,26 @@ the metrics of both give x_I, x_A and d_x = |x_A − x_I| / |x_I| (Eq. 4.1) per 
 metric; samples whose reference run left its model's validity envelope are flagged in d
 (:func:`~bayesval.campaign.differences.mark_outside_validity`). Uncertain parameters go to the model(s)
 that know them: names in the reference's
-``uncertain`` set to the reference, names of :class:`AbstractParams` fields to the abstract model
+``uncertain`` set to the reference, names the abstract model takes (:class:`AbstractParams` fields
+for the built-in one, its ``uncertain`` set for a user class, :mod:`.abstract`) to the abstract model
 (both, for a name in both: "same values for both models", §4.2).
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 import xarray as xr
 
+from bayesval.campaign.abstract import abstract_models_for, abstract_uncertain, checked_run, is_builtin
 from bayesval.campaign.config import Study, StudyConfigError
 from bayesval.campaign.differences import mark_outside_validity, relative_difference
 from bayesval.campaign.plugins import reference_for
 from bayesval.campaign.sampling import draw_samples
 from bayesval.errors import ParameterError, SimulationError
 from bayesval.vehicles.inputs import DriveInputs
-from bayesval.vehicles.params import AbstractParams
 from bayesval.vehicles.protocol import GivenRuns
 
 #: variable names of a chunk Dataset that an uncertain parameter may not take.
@@ -47,8 +48,6 @@ RESERVED = frozenset(
     }
 )
 
-_ABSTRACT_FIELDS = frozenset(f.name for f in fields(AbstractParams))
-
 
 @dataclass
 class ChunkResult:
@@ -63,6 +62,7 @@ def split_uncertain(study: Study, reference_names: frozenset[str]) -> tuple[list
     """(names for the reference, names for the abstract model); an uncertain parameter neither model
     knows, or a reserved name, raises :class:`StudyConfigError` at its line."""
     to_ref, to_abs = [], []
+    abstract_names = abstract_uncertain(study)
     for name in study.spec.uncertain:
         if name in RESERVED:
             raise study.error(("uncertain", name), name, f"reserved name; avoid {sorted(RESERVED)}")
@@ -70,15 +70,16 @@ def split_uncertain(study: Study, reference_names: frozenset[str]) -> tuple[list
         if name in reference_names:
             to_ref.append(name)
             known = True
-        if name in _ABSTRACT_FIELDS:
+        if name in abstract_names:
             to_abs.append(name)
             known = True
         if not known:
+            which = "fields" if is_builtin(study) else "uncertain"
             raise study.error(
                 ("uncertain", name),
                 name,
                 f"neither the reference model (uncertain: {sorted(reference_names)}) nor the "
-                f"abstract model (fields: {sorted(_ABSTRACT_FIELDS)}) has this parameter",
+                f"abstract model ({which}: {sorted(abstract_names)}) has this parameter",
             )
     return to_ref, to_abs
 
@@ -274,8 +275,6 @@ def _simulate_manoeuvre(
     keep: np.ndarray | None = None, runs: np.ndarray | None = None,
 ) -> ChunkResult:
     """:func:`simulate_batch` for one manoeuvre ``man`` and its ``metric_keys``."""
-    from bayesval.vehicles.single_track import simulate_abstract
-
     labels = np.asarray(labels, dtype=np.int64)
     n = labels.size
     ref = reference_for(study)
@@ -307,10 +306,11 @@ def _simulate_manoeuvre(
     skipped = "not simulated: the reference run of this sample failed or gave non-finite inputs"
 
     x_a, failed_a, reason_a, abs_runs = [], [], [], {}
-    for name, params in study.test_case_params().items():
+    for name, model in abstract_models_for(study).items():
         if usable.any():
+            mine = {k: v for k, v in (per_sample or {}).items() if k in model.uncertain}
             try:
-                run = simulate_abstract(params, man, dt=dt, inputs=inputs, per_sample=per_sample)
+                run = checked_run(model.simulate(mine, man, dt, inputs), int(usable.sum()), study, name)
             except ParameterError as exc:
                 bad = sampled_value_error(study, exc, to_abs, labels[usable], f"abstract model ({name})")
                 raise (bad or exc) from None

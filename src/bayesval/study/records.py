@@ -66,12 +66,14 @@ class StudyInfo:
 
         spec = study.spec
         params = study.abstract_params().as_dict()
+        if spec.abstract.model != "builtin":  # a user abstract model: its numeric keyword arguments
+            params = {k: float(v) for k, v in spec.abstract.params.items()
+                      if isinstance(v, int | float) and not isinstance(v, bool)}
         return cls(
             name=spec.name,
             seed=int(spec.seed),
             samples=int(spec.samples),
-            test_cases={tc.name: {**{k: params[k] * f for k, f in tc.factors.items()}, **tc.overrides}
-                        for tc in spec.test_cases},
+            test_cases=study.test_case_changes(),
             test_case_descriptions={tc.name: tc.description for tc in spec.test_cases},
             metrics=dict(study.epsilon),
             metric_labels={k: _metric_label(k, LABELS) for k in study.metric_specs},

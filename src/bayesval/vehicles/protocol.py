@@ -1,4 +1,5 @@
-"""The protocol a reference ("implementation") model fulfils; the campaign talks only to this."""
+"""The protocols a reference ("implementation") model and an abstract model fulfil; the campaign talks
+only to these."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import numpy as np
 import xarray as xr
 
 from bayesval.manoeuvres import Manoeuvre
+from bayesval.vehicles.inputs import DriveInputs
 
 
 @runtime_checkable
@@ -48,4 +50,25 @@ class GivenRuns(Protocol):
         ...
 
     def load(self, runs: np.ndarray, manoeuvre: Manoeuvre, dt: float) -> xr.Dataset:
+        ...
+
+
+@runtime_checkable
+class AbstractModel(Protocol):
+    """An abstract model, driven by a reference run (thesis §4.2): the built-in single-track model
+    or a user class of ``[abstract] model``, one instance per test case.
+
+    ``simulate`` takes the per-sample values of the uncertain parameters it knows (names in
+    ``uncertain``, each an (n,) array; empty when none), the manoeuvre (steer δ(t) [rad]), the step
+    ``dt`` [s] and the reference's :class:`~bayesval.vehicles.inputs.DriveInputs` (n samples: speed
+    profile [m/s], axle loads [N], added masses [kg] on the manoeuvre's time grid). It returns a
+    (sample, time) Dataset of those n samples with the variables the study's metrics read (those of
+    :data:`bayesval.vehicles.outputs.VARIABLES`) and the ``failed``/``failure_reason`` flags.
+    """
+
+    #: names of the per-sample parameters ``simulate`` accepts (may be empty).
+    uncertain: frozenset[str]
+
+    def simulate(self, samples: dict[str, np.ndarray], manoeuvre: Manoeuvre, dt: float,
+                 inputs: DriveInputs) -> xr.Dataset:
         ...
