@@ -55,9 +55,16 @@ def abstract_class(study: Study) -> type:
     """The user class of ``[abstract] model``; a name that does not load is an error at that key."""
     spec = study.spec.abstract.model
     try:
-        return load_reference_class(spec, study.base_dir, study.source, field="abstract.model")
+        cls = load_reference_class(spec, study.base_dir, study.source, field="abstract.model")
     except ParameterError as exc:
         raise study.error(("abstract", "model"), spec, exc.reason) from None
+    if not callable(getattr(cls, "simulate", None)):
+        raise study.error(("abstract", "model"), spec, _NOT_PROTOCOL)
+    return cls
+
+
+_NOT_PROTOCOL = ("does not satisfy the AbstractModel protocol (needs `uncertain` and "
+                 "`simulate(samples, manoeuvre, dt, inputs)`)")
 
 
 def _keywords(cls: type) -> tuple[dict[str, inspect.Parameter], bool]:
@@ -131,8 +138,7 @@ def make_abstract_models(study: Study) -> dict[str, AbstractModel]:
             raise study.error(("test_cases", i), args, f"{spec} does not accept the arguments of test "
                               f"case {name}: {type(exc).__name__}: {exc}") from None
         if not isinstance(model, AbstractModel):
-            raise study.error(("abstract", "model"), spec, "does not satisfy the AbstractModel protocol "
-                              "(needs `uncertain` and `simulate(samples, manoeuvre, dt, inputs)`)")
+            raise study.error(("abstract", "model"), spec, _NOT_PROTOCOL)
         try:
             inspect.signature(model.simulate).bind({}, None, 0.01, None)
         except TypeError:
