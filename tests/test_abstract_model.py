@@ -45,6 +45,12 @@ def d_of(study, n: int = N) -> np.ndarray:
     return run_chunk(study, 0, n).results["d"].values  # (sample, test_case, metric)
 
 
+def _same(a: np.ndarray, b: np.ndarray) -> None:
+    """The same d: bitwise in practice; 1e-12 relative allows a compiled kernel's last-bit difference
+    between its first and later runs (seen once, 1e-15), far below any modelling difference."""
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=0)
+
+
 @pytest.fixture(scope="module")
 def builtin_d() -> np.ndarray:
     return d_of(load_study(None))
@@ -55,19 +61,19 @@ def test_the_example_wrapping_the_builtin_model_gives_its_d_exactly(builtin_d):
     # the thesis's TC1-TC3 of the built-in model
     study = load_study(EXAMPLES / "custom_abstract_study.toml")
     assert study.test_case_changes() == {"TC1": {}, "TC2": {"front_gain": 2.0}, "TC3": {"front_gain": 0.5}}
-    assert np.array_equal(d_of(study), builtin_d)
+    _same(d_of(study), builtin_d)
 
 
 def test_the_builtin_kind_given_explicitly_is_todays_model(builtin_d):
     study = loads_study(thesis_text() + '\n[abstract]\nmodel = "builtin"\n')
-    assert np.array_equal(d_of(study), builtin_d)
+    _same(d_of(study), builtin_d)
 
 
 def test_a_deliberately_different_model_moves_d_as_its_change_says(builtin_d):
     # Ccy11 doubled inside the class: every test case is the built-in model's TC2 (Ccy11 = 10.64)
     study = user_study("abstract_models.py:DoubledFront", test_cases='[[test_cases]]\nname = "A"\n')
     d = d_of(study)
-    assert np.array_equal(d[:, 0, :], builtin_d[:, 1, :])
+    _same(d[:, 0, :], builtin_d[:, 1, :])
     assert not np.allclose(d[:, 0, :], builtin_d[:, 0, :])
 
 
@@ -216,4 +222,4 @@ def test_bayesval_run_on_a_user_abstract_model_end_to_end(tmp_path):
     assert doc["study"]["abstract_params"]["Ccy11"] == 5.32  # the class's [abstract.params]
     # the campaign's d: the wrapped built-in model's, sample by sample
     d = load_campaign(out / "campaign")["d"].transpose("sample", "test_case", "metric").values
-    assert np.array_equal(d, d_of(load_study(None), 30))
+    _same(d, d_of(load_study(None), 30))
