@@ -46,9 +46,10 @@ def d_of(study, n: int = N) -> np.ndarray:
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> None:
-    """The same d: bitwise in practice; 1e-12 relative allows a compiled kernel's last-bit difference
-    between its first and later runs (seen once, 1e-15), far below any modelling difference."""
-    np.testing.assert_allclose(a, b, rtol=1e-12, atol=0)
+    """The same d: bitwise in practice; 1e-12 relative (1e-14 absolute where d is near 0) allows a
+    compiled kernel's last-bit difference between its first and later runs (seen once, 1e-15), far
+    below any modelling difference."""
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
 
 
 @pytest.fixture(scope="module")

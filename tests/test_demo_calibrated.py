@@ -61,7 +61,8 @@ def test_its_table_5_1_case_gives_the_thesis_studys_d_of_tc1(tmp_path):
     np.testing.assert_array_equal(ds["payload_fraction"].values, pinned["payload_fraction"])
     for key in (k for k in pinned.files if k.startswith("TC1/")):
         got = ds["d"].sel(test_case="thesis-table-5.1", metric=key.split("/")[1]).values
-        np.testing.assert_allclose(got, pinned[key], rtol=1e-9, atol=0, err_msg=key)
+        # last bits of another machine's libm: 1e-9 relative, 1e-12 absolute where d is near 0
+        np.testing.assert_allclose(got, pinned[key], rtol=1e-9, atol=1e-12, err_msg=key)
 
 
 @pytest.mark.slow

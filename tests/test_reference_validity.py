@@ -314,7 +314,8 @@ def test_the_default_study_is_inside_the_envelope_and_its_d_is_unchanged(tmp_pat
     for key in pinned.files:
         if key != "payload_fraction":
             tc, metric = key.split("/")
-            # 1e-9: the fixture was written on another machine; libm and CPU differ in the last bits
-            # (1.6e-11 relative measured), while an envelope that changed d would move it by far more
+            # the fixture was written on another machine; libm and CPU differ in the last bits (1.6e-11
+            # relative measured; 2.4e-15 absolute on a d of 2e-6, 1.2e-9 relative), while an envelope
+            # that changed d would move it by far more
             np.testing.assert_allclose(ds["d"].sel(test_case=tc, metric=metric).values, pinned[key],
-                                       rtol=1e-9, atol=0, err_msg=key)
+                                       rtol=1e-9, atol=1e-12, err_msg=key)
