@@ -118,17 +118,15 @@ def _limits(eps: str, m: int) -> list[float]:
     return [as_eps(p, SOURCE) for p in parts] * (m if len(parts) == 1 else 1)
 
 
-def run_joint(data: Path, names: list[str], limits: list[float], functional: str, coverage: float | None,
-              threshold: float, seed: int | None) -> dict:
+def run_joint(columns: dict[str, np.ndarray], limits: list[float], functional: str, coverage: float | None,
+              threshold: float, seed: int | None, source: str) -> dict:
     """The ``joint`` section of ``bayesval test --columns``: the joint hypothesis
     (:func:`bayesval.hypothesis.joint.joint_hypothesis`) on the columns' rows, each with its ε."""
     from bayesval.hypothesis.joint import joint_hypothesis
-    from bayesval.likelihood.data import read_column
 
     f = f"coverage:{coverage}" if coverage is not None else functional
-    y = np.column_stack([read_column(data, n) for n in names])
-    return joint_hypothesis(y, f, limits, names=names, threshold=threshold, random_seed=seed,
-                            source=str(data)).to_dict()
+    return joint_hypothesis(np.column_stack(list(columns.values())), f, limits, names=list(columns),
+                            threshold=threshold, random_seed=seed, source=source).to_dict()
 
 
 def _two_sample(data: Path, against: Path, column: str, eps: str, family: str, functional: str,
@@ -279,17 +277,18 @@ def test(
     names = _names(columns, column) if columns is not None else [column]
     limits = _limits(eps, len(names))
     kwargs = dict(source="", functional=functional, coverage=coverage, priors=priors or "default")
+    values = {name: read_column(data, name) for name in names}        # each column read once
     docs = {}
     for name, limit in zip(names, limits, strict=True):
         kwargs["source"] = f"{data}:{name}"
-        docs[name] = run_tests(read_column(data, name), family, limit, mc_method or method or "default",
+        docs[name] = run_tests(values[name], family, limit, mc_method or method or "default",
                                prior_h0, threshold, seed, **kwargs, sensitivity=sensitivity)
     if columns is None:
         out = docs[column]
     else:
         out = {"data": {"source": str(data), "n": docs[names[0]]["data"]["n"]}, "family": family,
                "eps": limits, "columns": docs,
-               "joint": run_joint(data, names, limits, functional, coverage, threshold, seed)}
+               "joint": run_joint(values, limits, functional, coverage, threshold, seed, str(data))}
     if json_out is not None:
         json_out.write_text(json.dumps(out, indent=2))
     console = stdout_console()
