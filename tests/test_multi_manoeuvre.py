@@ -102,3 +102,35 @@ def test_manoeuvre_errors_name_their_key_and_line():
     labelled = twice.replace('name = "steady-circle"\nparameters = { amplitude',
                              'name = "pulse-steer"\nlabel = "pulse"\nparameters = { amplitude')
     assert "pulse/yaw_damping_ratio" in loads_study(labelled).metric_keys
+
+
+def test_each_manoeuvre_gets_its_own_final_decision_and_a_row_of_the_table():
+    from types import SimpleNamespace
+
+    from bayesval.report.tables import manoeuvre_table
+    from bayesval.study.decide import decide_test_case
+    from bayesval.study.records import DataSummary, MetricRecord, TestCaseRecord
+
+    def record(key, pe, mc, included=True):
+        r = MetricRecord("TC1", key, key, 0.05, DataSummary.of(np.full(20, 0.01), np.ones(20, bool)))
+        r.decisive = SimpleNamespace(decision_pe=pe, decision_mc=mc)
+        r.included = included
+        return r
+
+    metrics = {"sine/rwa": record("sine/rwa", "valid", "valid"),
+               "sine/peak": record("sine/peak", "valid", "inconclusive"),
+               "pulse/zeta": record("pulse/zeta", "invalid", "invalid"),
+               "pulse/rwa": record("pulse/rwa", "invalid", "invalid", included=False)}
+    case = TestCaseRecord("TC1", "", {}, metrics)
+    decide_test_case(case)
+    assert case.manoeuvres == {"sine": ["sine/rwa", "sine/peak"], "pulse": ["pulse/zeta", "pulse/rwa"]}
+    assert case.manoeuvre_decision == {
+        "sine": {"parameter_estimation": "accepted", "model_comparison": "inconclusive"},
+        "pulse": {"parameter_estimation": "rejected", "model_comparison": "rejected"}}
+    table = manoeuvre_table(case)
+    assert table.columns == ["Manoeuvre", "rwa", "peak", "zeta", "Manoeuvre decision"]
+    assert table.rows[0] == ["sine", "valid", "valid / inconclusive", "", "accepted / inconclusive"]
+    assert table.rows[1] == ["pulse", "excluded (invalid)", "", "invalid", "rejected"]
+    single = TestCaseRecord("TC1", "", {}, {"rwa": record("rwa", "valid", "valid")})
+    decide_test_case(single)
+    assert single.manoeuvre_decision == {} and manoeuvre_table(single).rows == []

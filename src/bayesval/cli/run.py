@@ -37,6 +37,9 @@ def print_results(result, console) -> None:
 
     for case in result.test_cases.values():
         console.print(tables.to_rich(tables.verdict_table(case)))
+        by_manoeuvre = tables.manoeuvre_table(case)
+        if by_manoeuvre.rows:
+            console.print(tables.to_rich(by_manoeuvre))
     summary = tables.summary_table(result)
     console.print(tables.to_rich(summary))
     for line in summary.footer or []:

@@ -277,6 +277,9 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
                             "(rule = thesis); the functional of d stands beside it."))
         parts.append("<h3>Verdict: the hypothesis on the functional of d, the guard and the thesis's test "
                      "beside it</h3>")
+        by_manoeuvre = tables.manoeuvre_table(case)
+        if by_manoeuvre.rows:
+            parts.append(tables.to_html(by_manoeuvre))
         parts.append(tables.to_html(tables.verdict_table(case)))
         parts.append(_img(fig["functional"], f"{name} posteriors of the deciding functional"))
         if "groups" in fig:

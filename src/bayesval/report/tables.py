@@ -384,6 +384,33 @@ def summary_table(result: StudyResult) -> Table:
                  notes=notes, footer=[tc.verdict for tc in result.test_cases.values()])
 
 
+def _both(decisions: dict[str, str]) -> str:
+    """"valid" where both approaches agree, else "valid / inconclusive" (PE / MC)."""
+    pe, mc = decisions["parameter_estimation"], decisions["model_comparison"]
+    return pe if pe == mc else f"{pe} / {mc}"
+
+
+def manoeuvre_table(case: TestCaseRecord) -> Table:
+    """Multi-manoeuvre studies: the decision of every metric, manoeuvre by manoeuvre (rows) and metric
+    (columns), with the share of samples within ε, and each manoeuvre's final decision over its
+    included metrics; empty for a single-manoeuvre study."""
+    groups = case.manoeuvres
+    names = list(dict.fromkeys(key.rpartition("/")[2] for keys in groups.values() for key in keys))
+    rows = []
+    for manoeuvre, keys in groups.items():
+        cells = dict.fromkeys(names, "")
+        for key in keys:
+            m = case.metrics[key]
+            share = (f" ({percent(m.guard.share_within_eps)} ≤ ε)" if m.guard is not None else
+                     f" (no value on {m.abstract_failures.n} of {m.abstract_failures.n_defined})"
+                     if m.abstract_failures is not None else "")
+            word = _both({a: m.decision(a) for a in ("parameter_estimation", "model_comparison")})
+            cells[key.rpartition("/")[2]] = (word if m.included else f"excluded ({word})") + share
+        rows.append([manoeuvre, *cells.values(), _both(case.manoeuvre_decision[manoeuvre])])
+    return Table(f"{case.name}: decisions by manoeuvre and metric (parameter estimation / model "
+                 "comparison where they differ)", ["Manoeuvre", *names, "Manoeuvre decision"], rows)
+
+
 def run_tables(result: StudyResult) -> list[Table]:
     """Wall time per stage, versions and the analysis options of the run."""
     return [

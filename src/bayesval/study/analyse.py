@@ -27,7 +27,7 @@ from bayesval.hypothesis.joint import joint_hypothesis
 from bayesval.hypothesis.prior_sensitivity import prior_sensitivity
 from bayesval.parallel import as_completed, local_pool
 from bayesval.progress import NullProgress, Progress
-from bayesval.study.decide import decide_test_case, fill_record
+from bayesval.study.decide import abstract_failures, decide_test_case, fill_record
 from bayesval.study.options import AnalysisOptions
 from bayesval.study.records import (
     DataSummary,
@@ -99,6 +99,19 @@ def campaign_d(ds: xr.Dataset, test_case: str, metric: str) -> tuple[np.ndarray,
     if n_big:
         notes.append(f"{n_big} samples with d > 1 (kept, flagged)")
     return d, usable, notes
+
+
+def abstract_only_failures(ds: xr.Dataset, test_case: str, metric: str) -> int:
+    """Samples where the abstract model gives no value of the metric while the reference does (and its
+    run is inside its validity envelope): the campaign's ``nonfinite_abstract`` flag without
+    ``nonfinite_reference`` or ``outside_validity``."""
+    if "flags" not in ds:
+        return 0
+    from bayesval.campaign.differences import FLAG_NONFINITE_ABS, FLAG_NONFINITE_REF, FLAG_OUTSIDE_VALIDITY
+
+    flags = np.asarray(ds["flags"].sel(test_case=test_case, metric=metric).values).astype(int)
+    only = ((flags & FLAG_NONFINITE_ABS) != 0) & ((flags & (FLAG_NONFINITE_REF | FLAG_OUTSIDE_VALIDITY)) == 0)
+    return int(only.sum())
 
 
 def covariates(ds: xr.Dataset, usable: np.ndarray, names: Iterable[str]) -> dict[str, np.ndarray]:
@@ -435,9 +448,19 @@ def analyse_campaign(campaign: xr.Dataset, info: StudyInfo, out: Path, *,
                                       notes=[Note(n, "data") for n in notes], d=y,
                                       covariates=covariates(campaign, usable, info.uncertain), measured=group)
                 cases[tc].metrics[metric] = record
-                if y.size < options.min_samples:
+                if measured is None:
+                    record.abstract_failures = abstract_failures(abstract_only_failures(campaign, tc, metric),
+                                                                 y.size, f, options.min_samples)
+                if record.abstract_failures is not None:
+                    record.notes.append(Note(record.abstract_failures.reason, "data", True))
+                if y.size < options.min_samples and (record.abstract_failures is None
+                                                     or record.abstract_failures.decision != "invalid"):
                     record.exclusion_reason = (f"excluded from the decision: only {y.size} usable samples "
                                                f"(< {options.min_samples})")
+                    progress.advance("analysis", 1, f"{tc} {metric}")
+                    continue
+                if y.size < options.min_samples:      # too few d to test, but the failures decide
+                    record.included = True
                     progress.advance("analysis", 1, f"{tc} {metric}")
                     continue
                 ma_seed = None if seed is None else seed + 1000 * i_tc + i_m

@@ -8,6 +8,8 @@
 * **Guard**: the share of samples with d ≤ ε and their mean, set against the decision; where they
   disagree the first note of the metric says so (:func:`guard`; on measured runs the plug-in relative
   difference of the two groups, :func:`two_sample_guard`).
+* **Abstract-model failures**: samples on which only the abstract model gives no value cap the
+  decision (:func:`abstract_failures`): a model that fails where the reference runs is not valid there.
 * **Final decision** (§5.4.2.3) per approach over the included metrics, by the study's rule, and
   the thesis's own final decision beside it. The rules are :mod:`bayesval.hypothesis.decisions`.
 """
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 from bayesval.hypothesis.decisions import final_decision
 from bayesval.study.options import AnalysisOptions
-from bayesval.study.records import APPROACHES, Guard, MetricRecord, Note, TestCaseRecord
+from bayesval.study.records import APPROACHES, AbstractFailures, Guard, MetricRecord, Note, TestCaseRecord
 from bayesval.study.select import bias_outside
 
 
@@ -102,6 +104,34 @@ def two_sample_guard(record: MetricRecord) -> Guard | None:
                  reason=f"{' and '.join(deciding)}, {facts}" if deciding else None)
 
 
+def abstract_failures(n_failed: int, n_usable: int, functional, min_samples: int,
+                      probability: float = 0.95) -> AbstractFailures | None:
+    """The cap on a metric's decision from ``n_failed`` samples on which only the abstract model gives
+    no value (``n_usable`` samples have d). Counted as d > ε they alone rule H0 out where the share π of
+    such samples exceeds 1 − L, L the functional's cdf level (coverage c, quantile q, median 0.5): the
+    cap is "invalid" where P(π > 1 − L) ≥ ``probability`` under π ~ Beta(n_failed + 1, n_usable + 1)
+    (uniform prior) on at least ``min_samples`` samples; the mean and θ_l are undefined with any such
+    sample, so only all of them rule those out. Otherwise a "valid" becomes "inconclusive"."""
+    if n_failed <= 0:
+        return None
+    from scipy.stats import beta
+
+    total = n_failed + n_usable
+    level = functional.cdf_level if functional.cdf_level is not None else (
+        0.5 if functional.kind == "median" else 1.0)
+    p_beyond = (float(beta.sf(1.0 - level, n_failed + 1, n_usable + 1)) if level < 1.0
+                else float(n_usable == 0))
+    what = (f"the abstract model gives no value on {n_failed} of the {total} samples where the reference "
+            "does (its run failed or diverged, or the metric is undefined on it)")
+    if total >= min_samples and p_beyond >= probability:
+        why = (f"P(their share > {1 - level:g}) {'> 0.999' if p_beyond > 0.999 else f'= {p_beyond:.3f}'}"
+               if level < 1.0 else "no sample has a value")
+        return AbstractFailures(n_failed, total, "invalid",
+                                f"{what}; counted as d > ε they alone rule out H0 ({why}): invalid")
+    return AbstractFailures(n_failed, total, "inconclusive",
+                            f"{what}; a \"valid\" on the other samples cannot stand (inconclusive)")
+
+
 def fill_record(record: MetricRecord, analysis, options: AnalysisOptions) -> None:
     """Put one metric's analysis, its inclusion, its guard and its notes into ``record``."""
     record.functional = analysis.functional
@@ -150,5 +180,9 @@ def decide_test_case(case: TestCaseRecord) -> None:
     thesis's final decision over the metrics its own inclusion keeps."""
     included = [m for m in case.metrics.values() if m.included]
     case.decision = {a: final_decision(m.decision(a) for m in included) for a in APPROACHES}
+    case.manoeuvre_decision = {
+        manoeuvre: {a: final_decision(case.metrics[k].decision(a) for k in keys if case.metrics[k].included)
+                    for a in APPROACHES}
+        for manoeuvre, keys in case.manoeuvres.items()}
     thesis = [m.thesis for m in case.metrics.values() if m.thesis is not None and m.thesis.included]
     case.thesis_decision = {a: final_decision(t.decision(a) for t in thesis) for a in APPROACHES}

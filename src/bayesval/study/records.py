@@ -265,6 +265,25 @@ class MeasuredGroup:
                          "plug_in_relative_difference": self.plug_in})
 
 
+@dataclass(frozen=True)
+class AbstractFailures:
+    """Samples on which the abstract model gives no value of the metric while the reference does (its
+    run diverged or failed, or the metric is undefined on it, e.g. a free response that does not decay
+    has no damping ratio): evidence against the model, not missing data, so they cap the decision.
+
+    ``decision`` is "invalid" where they alone rule H0 out (their share exceeds 1 − L for a functional
+    at cdf level L: the coverage's c, the quantile's q, the median's 0.5, every sample for the mean and
+    θ_l), else "inconclusive" (a "valid" on the other samples cannot stand)."""
+
+    n: int                          # such samples
+    n_defined: int                  # samples where the reference gives a value (these + the usable)
+    decision: str                   # "invalid" or "inconclusive"
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable(self.__dict__)
+
+
 @dataclass
 class FigureData:
     """Arrays the report draws for one metric (kept in memory, not written to results.json)."""
@@ -304,14 +323,23 @@ class MetricRecord:
     figures: FigureData = field(default_factory=FigureData, repr=False)
     #: the groups of a two-sample decision on measured runs (None: the thesis's paired d decides)
     measured: MeasuredGroup | None = None
+    #: samples where only the abstract model gives no value; they cap the decision (see the class)
+    abstract_failures: AbstractFailures | None = None
 
     def decision(self, approach: str) -> Decision:
-        """This metric's decision by ``approach`` under its rule ("inconclusive" where the step failed)."""
+        """This metric's decision by ``approach`` under its rule ("inconclusive" where the step failed),
+        capped by the samples on which only the abstract model failed (:class:`AbstractFailures`)."""
         if self.rule == "thesis":
-            return self.thesis.decision(approach) if self.thesis is not None else "inconclusive"
-        if self.decisive is None:
-            return "inconclusive"
-        return self.decisive.decision_pe if approach == "parameter_estimation" else self.decisive.decision_mc
+            found = self.thesis.decision(approach) if self.thesis is not None else "inconclusive"
+        elif self.decisive is None:
+            found = "inconclusive"
+        else:
+            found = (self.decisive.decision_pe if approach == "parameter_estimation"
+                     else self.decisive.decision_mc)
+        cap = self.abstract_failures
+        if cap is None or found == "invalid":
+            return found
+        return "invalid" if cap.decision == "invalid" else "inconclusive" if found == "valid" else found
 
     @property
     def parameter_estimation(self) -> ParameterEstimationResult | None:
@@ -411,11 +439,24 @@ class TestCaseRecord:
     metrics: dict[str, MetricRecord]
     decision: dict[str, FinalDecision] = field(default_factory=dict)          # by the study's rule
     thesis_decision: dict[str, FinalDecision] = field(default_factory=dict)   # by the thesis's test
+    #: multi-manoeuvre studies: the final decision per approach over each manoeuvre's included
+    #: metrics (keys ``<manoeuvre>/<metric>``); empty for a single-manoeuvre study
+    manoeuvre_decision: dict[str, dict[str, FinalDecision]] = field(default_factory=dict)
     #: P(every included metric's H0 | d), family-free on the same samples (shown beside the decision)
     joint: JointResult | None = None
     joint_reason: str | None = None                                            # why there is none
     #: where d ≤ ε in the uncertain parameter, per metric (:mod:`bayesval.study.validity_domain`)
     validity_domain: dict[str, dict] | None = None
+
+    @property
+    def manoeuvres(self) -> dict[str, list[str]]:
+        """Metric keys by manoeuvre, in study order (``{}`` for a single-manoeuvre study)."""
+        groups: dict[str, list[str]] = {}
+        for key in self.metrics:
+            manoeuvre, _, _ = key.rpartition("/")
+            if manoeuvre:
+                groups.setdefault(manoeuvre, []).append(key)
+        return groups
 
     @property
     def included_metrics(self) -> list[str]:

@@ -100,6 +100,7 @@ def metric_document(m: MetricRecord) -> dict[str, Any]:
         "seconds": m.seconds,
         "inference_data": m.inference_data,
         **({"measured": m.measured.to_dict()} if m.measured is not None else {}),
+        **({"abstract_failures": m.abstract_failures.to_dict()} if m.abstract_failures is not None else {}),
     }
 
 
@@ -135,6 +136,8 @@ def document(result: StudyResult) -> dict[str, Any]:
                 "overrides": tc.overrides,
                 "decision": dict(tc.decision),
                 "thesis_decision": dict(tc.thesis_decision),
+                **({"manoeuvre_decision": {k: dict(v) for k, v in tc.manoeuvre_decision.items()}}
+                   if tc.manoeuvre_decision else {}),
                 "verdict": tc.verdict,
                 "included_metrics": tc.included_metrics,
                 "excluded_metrics": tc.excluded_metrics,
