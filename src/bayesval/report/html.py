@@ -142,7 +142,9 @@ def _submit_figures(executor: Executor, result: StudyResult, runs: dict[str, Any
         nom_txt = nom_txt or "uncertain parameters at their medians"
         for name in result.test_cases:
             if name in runs:
-                title = f"{name}: abstract vs reference, {nom_txt}"
+                manoeuvre = runs["reference"].attrs.get("manoeuvre")
+                where = f" in the {manoeuvre}" if manoeuvre else ""
+                title = f"{name}: abstract vs reference{where}, {nom_txt}"
                 args = (runs["reference"], runs[name], title)
                 jobs[("responses", name)] = (figures.vehicle_responses, args)
     return {key: executor.submit(fn, *args) for key, (fn, args) in jobs.items()}
@@ -261,6 +263,10 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
         parts.append(_warn(["no nominal-run time series: the campaign stored none and the study is not "
                             "at hand to simulate it"]))
     else:
+        manoeuvres = next((list(c.manoeuvres) for c in result.test_cases.values() if c.manoeuvres), [])
+        if len(manoeuvres) > 1:
+            parts.append(_p(f"Time series are kept for the study's first manoeuvre, {manoeuvres[0]}; the "
+                            f"others ({', '.join(manoeuvres[1:])}) enter through their metrics."))
         for name, case in result.test_cases.items():
             if ("responses", name) in figs:
                 parts.append(f"<h3>{html.escape(name)} — {html.escape(case.description)}</h3>")
