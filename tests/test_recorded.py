@@ -4,6 +4,7 @@ every bad input with its message, and the campaign's tidy table (``--export``)."
 
 from __future__ import annotations
 
+import json
 import importlib.resources
 import re
 
@@ -324,3 +325,16 @@ def test_the_example_study_runs_on_generated_runs(tmp_path):
     table = pd.read_csv(tmp_path / "d.csv")
     assert len(table) == 4 * 3 * 8 and np.isfinite(table["d"]).all()
     assert sorted(p.suffix for p in (tmp_path / "runs").glob("run*")) == [".csv", ".csv", ".mf4", ".mf4"]
+
+
+def test_the_study_report_and_results_say_which_runs_were_resampled(tmp_path, reference):
+    recorded_study(tmp_path, reference, formats=("csv",), step=0.02)
+    (tmp_path / "study.toml").write_text(recorded_text())
+    out = tmp_path / "run"
+    res = CliRunner().invoke(app, ["run", str(tmp_path / "study.toml"), "--out", str(out), "--no-progress",
+                                   "--samples", "3"])
+    assert res.exit_code == 0, res.output
+    said = ("3 of 3 recorded reference runs were sampled at another step (0.02 s) and resampled onto the "
+            "study's grid (dt = 0.01 s) by linear interpolation")
+    assert json.loads((out / "results.json").read_text())["campaign"]["resampled"] == said
+    assert said.replace("'", "&#x27;") in (out / "report.html").read_text()

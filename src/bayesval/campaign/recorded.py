@@ -318,6 +318,21 @@ def resampled(steps: np.ndarray, dt: float) -> np.ndarray:
     return np.abs(steps - dt) > RATE_TOLERANCE * dt
 
 
+def resampled_note(ds) -> str:
+    """For recorded reference runs sampled at another step than the study's: how many, at which
+    steps, resampled onto the study's grid ("" when none was). ``ds``: the campaign Dataset."""
+    if "source_dt_reference" not in ds:
+        return ""
+    steps = np.asarray(ds["source_dt_reference"].values, float)
+    dt = float(ds.attrs.get("dt", np.nan))
+    which = resampled(steps, dt)
+    if not which.any():
+        return ""
+    rates = ", ".join(f"{s:g} s" for s in np.unique(np.round(steps[which], 12)))
+    return (f"{int(which.sum())} of {steps.size} recorded reference runs were sampled at another step "
+            f"({rates}) and resampled onto the study's grid (dt = {dt:g} s) by linear interpolation")
+
+
 # ------------------------------------------------------------------------------------------ the model
 class RecordedRuns:
     """The reference of recorded runs: run k of the index is the campaign's sample k

@@ -74,23 +74,6 @@ def summary_tables(ds: xr.Dataset) -> list[Table]:
     return tables
 
 
-def resampled_note(ds: xr.Dataset) -> str:
-    """For recorded reference runs sampled at another step than the study's: how many, at which
-    steps, resampled onto the study's grid ("" when none was)."""
-    if "source_dt_reference" not in ds:
-        return ""
-    from bayesval.campaign.recorded import resampled
-
-    steps = np.asarray(ds["source_dt_reference"].values, float)
-    dt = float(ds.attrs.get("dt", np.nan))
-    which = resampled(steps, dt)
-    if not which.any():
-        return ""
-    rates = ", ".join(f"{s:g} s" for s in np.unique(np.round(steps[which], 12)))
-    return (f"{int(which.sum())} of {steps.size} recorded reference runs were sampled at another step "
-            f"({rates}) and resampled onto the study's grid (dt = {dt:g} s) by linear interpolation")
-
-
 @command("campaign")
 def campaign(
     out: Annotated[Path, out_folder("Output folder (chunks, manifest, time series).")],
@@ -126,6 +109,8 @@ def campaign(
     console = stdout_console(120)
     for table in summary_tables(ds):
         console.print(table)
+    from bayesval.campaign.recorded import resampled_note
+
     note = resampled_note(ds)
     if note:
         console.print(note, markup=False, highlight=False, soft_wrap=True)

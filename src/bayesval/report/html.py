@@ -248,6 +248,8 @@ def render(result: StudyResult, runs: dict[str, Any] | None = None, runs_error: 
                         "rollover, saturation of all tyres of a unit or jack-knife)."))
     else:
         parts.append(_p("The reference model does not report a validity envelope."))
+    if result.resampled:
+        parts.append(_warn([result.resampled]))
     if "inputs" in figs:
         parts.append("<h3>Sampled uncertain parameters (Fig. 5.2)</h3>")
         parts.append(_img(figs["inputs"].result(), "histogram of the sampled uncertain parameters"))

@@ -521,6 +521,8 @@ class StudyResult:
     #: reference runs outside the model's validity envelope, per condition, and what d does with them
     outside_validity: dict[str, int] | None = None
     outside_validity_handling: str = "exclude"
+    #: recorded reference runs resampled onto the study's grid: how many, from which steps ("" none)
+    resampled: str = ""
     #: the calibration the abstract model's ``[vehicle]`` values come from (None: not calibrated here)
     calibration: CalibrationRecord | None = None
     out_dir: Path | None = None

@@ -125,7 +125,8 @@ def document(result: StudyResult) -> dict[str, Any]:
         },
         "run": {**result.metadata, "options": result.options, "wall_seconds": dict(result.timings)},
         "campaign": {"outside_validity": result.outside_validity,
-                     "outside_validity_handling": result.outside_validity_handling},
+                     "outside_validity_handling": result.outside_validity_handling,
+                     "resampled": result.resampled or None},
         "calibration": result.calibration.to_dict() if result.calibration is not None else None,
         "outputs": {"campaign": "campaign", "report": "report.html", "results": "results.json",
                     **({"calibration": result.calibration.output}

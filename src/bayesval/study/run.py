@@ -56,6 +56,13 @@ def preload_analysis() -> None:
     import bayesval.report.figures  # noqa: F401
 
 
+def resampled_note(campaign) -> str:
+    """What the report says of recorded reference runs resampled onto the study's grid."""
+    from bayesval.campaign.recorded import resampled_note as note
+
+    return note(campaign)
+
+
 def outside_validity(campaign) -> dict[str, int] | None:
     """Samples whose reference run left the model's validity envelope, per condition (None for a
     reference model that does not report it)."""
@@ -214,6 +221,7 @@ def run_study(
             samples={n: np.asarray(campaign[n].values, dtype=float) for n in info.uncertain if n in campaign},
             outside_validity=outside_validity(campaign),
             outside_validity_handling=study.spec.differences.outside_validity,
+            resampled=resampled_note(campaign),
             calibration=record,
             out_dir=out,
             metadata={
