@@ -4,8 +4,8 @@ every bad input with its message, and the campaign's tidy table (``--export``)."
 
 from __future__ import annotations
 
-import json
 import importlib.resources
+import json
 import re
 
 import numpy as np
