@@ -9,12 +9,19 @@ Every manoeuvre is a small frozen dataclass (picklable, so it travels to Dask wo
 - ``time_grid(dt)``: the uniform simulation grid 0 … duration [s].
 
 A positive δ steers left (counter-clockwise yaw, positive lateral acceleration).
+
+Closed-loop manoeuvres (:class:`PathFollowing`, ``closed_loop = True``) give a target path instead of
+δ(t): a driver model steers the reference model along it, and the steer it produced (the reference
+run's per-sample ``steer``) drives the abstract model (:class:`bayesval.vehicles.inputs.DriveInputs`,
+§4.2: the abstract model takes the reference's inputs). Their ``steer(t)`` raises a
+:class:`~bayesval.errors.ParameterError`: the steer exists only once the reference has run.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
+from typing import ClassVar
 
 import numpy as np
 
@@ -55,6 +62,8 @@ class Manoeuvre:
     duration: float = 17.0
     speed: float = 30.0 * KMH
     name: str = "straight"
+    #: True for a manoeuvre whose steer a driver model produces during the reference run
+    closed_loop: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         _check_positive("duration", self.duration)
@@ -345,6 +354,150 @@ class SteadyCircle(Manoeuvre):
         return self.steer_rate * np.maximum(t - self.t_start, 0.0)
 
 
+@dataclass(frozen=True)
+class PathFollowing(Manoeuvre):
+    """Base class of the closed-loop manoeuvres: a driver steers the reference model so that a
+    tracked point (the steer axle's midpoint, or one of its wheels) follows a target path, at the
+    constant target speed.
+
+    The path is :meth:`path`: vertices (x, y) [m] every ``path_step`` metres of arc length in the
+    ground frame (x forward at t = 0, y to the left) with the origin at the tracked point at t = 0,
+    the tangent angle θ [rad] and the curvature κ [1/m] at each. The driver (in the reference model,
+    :func:`bayesval.vehicles.reference.kernel.driver_nb`) is a single-point preview driver in the
+    path frame with PI action: course error a = θ + atan(e / l_p) − χ_T (e the path's distance to the
+    left of the tracked point, l_p = max(preview_min, preview_time · vx1) the preview distance, χ_T
+    the tracked point's direction of travel), steer δ = δ_ff(κ) + kp · a + ki ∫ a dt, limited to
+    ±max_steer; δ_ff is the kinematic (Ackermann) steer of the path's curvature at the nearest path
+    point. Sources: MacAdam (1981), "Application of an optimal preview control for simulation of
+    closed-loop automobile driving", IEEE Trans. SMC 11(6) (the single-point preview); Hoffmann,
+    Tomlin, Montemerlo & Thrun (2007), "Autonomous automobile trajectory tracking for off-road
+    driving", ACC (the aim point θ + atan(e / l_p) of the Stanley controller). The integral part makes
+    the steady state exact: on a straight line or a circle the tracked point ends on the path
+    whatever the tyres' slip.
+    """
+
+    preview_time: float = _param(1.0, "s", "preview time of the driver: l_p = preview_time * vx1")
+    preview_min: float = _param(1.0, "m", "shortest preview distance l_p of the driver")
+    kp: float = _param(2.0, "1", "driver's proportional gain on the course error [rad/rad]")
+    ki: float = _param(3.0, "1/s", "driver's integral gain on the course error")
+    max_steer: float = _param(0.7, "rad", "largest road-wheel angle the driver applies")
+    path_step: float = _param(0.1, "m", "arc-length spacing of the target path's vertices")
+    closed_loop: ClassVar[bool] = True
+    #: which point of the steer axle follows the path: 0 its midpoint, +1 its left wheel, -1 its right
+    tracked_side: ClassVar[int] = 0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("preview_time", "preview_min", "max_steer", "path_step"):
+            _check_positive(name, getattr(self, name))
+        for name in ("kp", "ki"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value < 0:
+                raise ParameterError(name, value, "must be a finite number >= 0")
+
+    def steer(self, t: np.ndarray) -> np.ndarray:
+        raise ParameterError("steer", None, "a closed-loop manoeuvre has no steer input in advance: the "
+                             "driver sets it during the reference run; read the run's 'steer'", self.name)
+
+    def centreline(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """x, y [m], tangent angle [rad] and curvature [1/m] of the path at arc lengths ``s`` [m]
+        from the tracked point's start (negative: the straight lead-in behind it)."""
+        raise NotImplementedError
+
+    @property
+    def path_length(self) -> float:
+        """Arc length [m] of the path ahead of the start: what the run covers, plus a margin."""
+        return 1.2 * self.speed * self.duration + 20.0
+
+    def path(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The target path's vertices every ``path_step`` m from 10 m behind the start to
+        :attr:`path_length`: x, y [m], tangent angle θ [rad], curvature κ [1/m]."""
+        n = int(np.ceil((self.path_length + 10.0) / self.path_step)) + 1
+        return self.centreline(-10.0 + self.path_step * np.arange(n))
+
+
+@dataclass(frozen=True)
+class LaneChange(PathFollowing):
+    """ISO 14791 single lane change (the closed-loop path-following test of the lateral stability of
+    heavy combinations) at 80 km/h: the front-axle midpoint follows a lane change of lateral
+    ``offset`` over the longitudinal ``length``, starting ``x_start`` metres ahead of it,
+    y(x) = offset · (1 − cos(π u))/2 with u = (x − x_start)/length on [0, 1], straight before and
+    after. The standard leaves the exact path to the test (lane width, transition length); this
+    half-cosine transition is C¹, its peak path lateral acceleration is
+    a_y = offset π² v² / (2 length²) (1.3 m/s², 0.14 g at the defaults), and it ends in a straight
+    on which the transient off-tracking is measured (``high_speed_transient_offtracking``).
+    """
+
+    offset: float = _param(3.5, "m", "lateral offset of the lane change (one lane width)")
+    length: float = _param(80.0, "m", "longitudinal length of the transition")
+    x_start: float = _param(20.0, "m", "start of the transition ahead of the front axle's start")
+    ki: float = _param(0.5, "1/s", "driver's integral gain on the course error (lower than at low "
+                       "speed: at 80 km/h the course follows the steer through the yaw motion, and a "
+                       "stronger integral action makes the loop oscillate)")
+    duration: float = _param(12.0, "s", "end of the run (the transition ends after 4.5 s; the rest "
+                             "lets the semitrailer settle on the new lane)")
+    speed: float = _param(80.0 * KMH, "m/s", "test speed (80 km/h)")
+    path_step: float = _param(0.5, "m", "arc-length spacing of the target path's vertices")
+    name: str = "lane-change"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_finite("offset", self.offset)
+        _check_positive("length", self.length)
+        if not np.isfinite(self.x_start) or self.x_start < 0:
+            raise ParameterError("x_start", self.x_start, "must be a finite number >= 0")
+
+    def centreline(self, s):
+        # parametrised by x (the arc length differs from x by < 0.2 % at the defaults): the vertices
+        # are x = s, closely enough spaced for the driver's linear interpolation
+        x = np.asarray(s, dtype=float)
+        u = np.clip((x - self.x_start) / self.length, 0.0, 1.0)
+        inside = (x > self.x_start) & (x < self.x_start + self.length)
+        k = np.pi / self.length
+        y = self.offset * 0.5 * (1.0 - np.cos(np.pi * u))
+        dy = np.where(inside, self.offset * 0.5 * k * np.sin(np.pi * u), 0.0)
+        ddy = np.where(inside, self.offset * 0.5 * k * k * np.cos(np.pi * u), 0.0)
+        return x, y, np.arctan(dy), ddy / (1.0 + dy * dy) ** 1.5
+
+
+@dataclass(frozen=True)
+class PbsLowSpeedTurn(PathFollowing):
+    """PBS low-speed 90° turn (Performance-Based Standards, low-speed swept path and off-tracking):
+    at 5 km/h the outer wheel of the steer axle (the right one in this left turn) follows a straight
+    ``entry`` metres long, an arc of ``radius`` (12.5 m) through ``angle`` (90°) and a straight exit;
+    the metric is ``peak_low_speed_offtracking``. A longer ``angle`` (up to 360°) gives a steady turn.
+    """
+
+    radius: float = _param(12.5, "m", "radius of the outer steer wheel's arc")
+    angle: float = _param(90.0, "deg", "angle of the arc")
+    entry: float = _param(5.0, "m", "straight before the arc")
+    duration: float = _param(36.0, "s", "end of the run (the exit straight lets the semitrailer "
+                             "leave the turn)")
+    speed: float = _param(5.0 * KMH, "m/s", "test speed (5 km/h)")
+    name: str = "pbs-low-speed-turn"
+    tracked_side: ClassVar[int] = -1
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_positive("radius", self.radius)
+        if not np.isfinite(self.angle) or not 0.0 < self.angle <= 360.0:
+            raise ParameterError("angle", self.angle, "must lie in (0, 360] degrees")
+        if not np.isfinite(self.entry) or self.entry < 0:
+            raise ParameterError("entry", self.entry, "must be a finite number >= 0")
+
+    def centreline(self, s):
+        s = np.asarray(s, dtype=float)
+        arc = np.radians(self.angle)
+        sa = np.clip(s - self.entry, 0.0, self.radius * arc)   # arc length along the arc
+        phi = sa / self.radius
+        after = np.maximum(s - self.entry - self.radius * arc, 0.0)
+        before = np.minimum(s - self.entry, 0.0)
+        x = self.entry + before + self.radius * np.sin(phi) + after * np.cos(phi)
+        y = self.radius * (1.0 - np.cos(phi)) + after * np.sin(phi)
+        kappa = np.where((s > self.entry) & (s < self.entry + self.radius * arc), 1.0 / self.radius, 0.0)
+        return x, y, phi, kappa
+
+
 def resolve_target(manoeuvre: Manoeuvre, peak_ay1: Callable[[Manoeuvre], float]) -> Manoeuvre:
     """The manoeuvre with its amplitude set to reach its ``target_ay`` [m/s²] (ISO 14791: the steer
     amplitude is set by the first unit's peak lateral acceleration); unchanged if it needs none.
@@ -373,6 +526,8 @@ MANOEUVRES: dict[str, type[Manoeuvre]] = {
     "single-sine": SingleSine,
     "pulse-steer": PulseSteer,
     "steady-circle": SteadyCircle,
+    "lane-change": LaneChange,
+    "pbs-low-speed-turn": PbsLowSpeedTurn,
 }
 
 #: units of the fields of the older manoeuvres, which carry no field metadata

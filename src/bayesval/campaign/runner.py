@@ -292,16 +292,14 @@ def _simulate_manoeuvre(
         raise SimulationError(f"reference model returned {ref_run.sizes.get('sample')} samples for {n}")
     ref_run = ref_run.assign_coords(sample=labels)
     x_i = _metrics(ref_run, study, "reference", man, metric_keys)
-    inputs = DriveInputs.from_run(ref_run)
+    inputs = DriveInputs.from_run(ref_run, closed_loop=man.closed_loop)
     per_sample = {k: np.asarray(samples[k], float) for k in to_abs} or None
 
     # a diverged reference sample has NaN inputs after its failure: its abstract runs are skipped,
     # flagged and given NaN metrics, so that the other samples of the batch complete
     usable = _usable(inputs)
     if not usable.all():
-        inputs = DriveInputs(
-            t=inputs.t, vx=inputs.vx[usable], fz=inputs.fz[usable], m_add=inputs.m_add[usable]
-        )
+        inputs = inputs.subset(usable)
         per_sample = {k: v[usable] for k, v in per_sample.items()} if per_sample else None
     skipped = "not simulated: the reference run of this sample failed or gave non-finite inputs"
 

@@ -52,6 +52,25 @@ def to_stage_grid(values: np.ndarray) -> np.ndarray:
     return out
 
 
+def cubic_to_stage_grid(values: np.ndarray) -> np.ndarray:
+    """``values`` (..., N + 1) given on the grid, on the stage grid (..., 2N + 1): the grid values
+    unchanged, the midpoints from the cubic through the four nearest grid values,
+    v_{k+1/2} = (−v_{k−1} + 9 v_k + 9 v_{k+1} − v_{k+2})/16 (exact for cubics: fourth order, as RK4),
+    and from the quadratic through the three nearest in the first and last intervals,
+    (3 v_0 + 6 v_1 − v_2)/8. Used for a steer that exists only on the grid (a closed-loop reference
+    run's), where linear interpolation would lower the integration to second order."""
+    values = np.asarray(values, dtype=float)
+    if values.shape[-1] < 4:
+        return to_stage_grid(values)
+    v = values
+    out = np.empty(v.shape[:-1] + (2 * v.shape[-1] - 1,))
+    out[..., 0::2] = v
+    out[..., 3:-3:2] = (-v[..., :-3] + 9.0 * v[..., 1:-2] + 9.0 * v[..., 2:-1] - v[..., 3:]) / 16.0
+    out[..., 1] = (3.0 * v[..., 0] + 6.0 * v[..., 1] - v[..., 2]) / 8.0
+    out[..., -2] = (3.0 * v[..., -1] + 6.0 * v[..., -2] - v[..., -3]) / 8.0
+    return out
+
+
 def stage_slopes(values: np.ndarray, h: float) -> np.ndarray:
     """Time derivative [unit/s] of the piecewise-linear interpolant of ``values`` (..., N + 1) on the
     stage grid (..., 2N + 1): the segment slope at midpoints, the mean of the adjacent slopes at grid

@@ -72,6 +72,7 @@ from bayesval.manoeuvres import Manoeuvre
 from bayesval.vehicles.inputs import DriveInputs
 from bayesval.vehicles.integration import (
     NONFINITE,
+    cubic_to_stage_grid,
     make_rk4,
     stage_slopes,
     stage_times,
@@ -277,15 +278,16 @@ def _integrate_one(i, p, steer, cos_steer, vx, dvx, fz, ma, h, out):
 def _integrate(params, steer, cos_steer, vx, dvx, fz, madd, h, out, fail_code, fail_step):
     """RK4 (:func:`bayesval.vehicles.integration.make_rk4`) over samples in parallel.
 
-    params (n|1, 18) from :func:`kernel_params`; steer, cos_steer (M,): δ and cos δ on the stage grid
-    (M = 2N + 1);
+    params (n|1, 18) from :func:`kernel_params`; steer, cos_steer (n|1, M): δ and cos δ on the stage
+    grid (M = 2N + 1), one row for all samples or one per sample;
     vx, dvx (n|1, M|1); fz (n|1, 5, M|1) (one column: constant in time); madd (n|1, 2);
     out (9, n, N + 1) is filled; fail_code/fail_step (n,) receive the failure flags.
     """
     n = out.shape[1]
     for i in prange(n):
         ii = np.int64(i)  # prange indices are unsigned; mixing with signed ints would give floats
-        code, step = _integrate_one(ii, params[min(ii, params.shape[0] - 1)], steer, cos_steer,
+        js = min(ii, steer.shape[0] - 1)
+        code, step = _integrate_one(ii, params[min(ii, params.shape[0] - 1)], steer[js], cos_steer[js],
                                     vx[min(ii, vx.shape[0] - 1)], dvx[min(ii, dvx.shape[0] - 1)],
                                     fz[min(ii, fz.shape[0] - 1)], madd[min(ii, madd.shape[0] - 1)], h, out)
         if code != 0:
@@ -417,8 +419,11 @@ def _check_inputs(inputs: DriveInputs, t: np.ndarray) -> None:
     if inputs.t.shape != t.shape or not np.allclose(inputs.t, t, rtol=0, atol=1e-9):
         raise ParameterError("inputs.t", f"{inputs.t.size} points", f"must equal the simulation grid "
                              f"({t.size} points, dt = {t[1] - t[0]:g} s)", "inputs")
-    for name, arr, shape in (("vx", inputs.vx, (n, t.size)), ("fz", inputs.fz, (n, 5, t.size)),
-                             ("m_add", inputs.m_add, (n, 2))):
+    checked = [("vx", inputs.vx, (n, t.size)), ("fz", inputs.fz, (n, 5, t.size)),
+               ("m_add", inputs.m_add, (n, 2))]
+    if inputs.steer is not None:
+        checked.append(("steer", inputs.steer, (n, t.size)))
+    for name, arr, shape in checked:
         if np.shape(arr) != shape:
             raise ParameterError(f"inputs.{name}", np.shape(arr), f"expected shape {shape}", "inputs")
         if np.isfinite(arr).all():  # the common case, without building the index list
@@ -454,7 +459,9 @@ class StagedInputs:
     many runs of the abstract model with other parameters (:func:`stage_inputs`, :meth:`repeat`).
 
     ``vx``, ``dvx`` (n, 2N + 1) [m/s, m/s²]; ``fz`` (n, 5, 2N + 1 | 1) [N] (one column: constant in
-    time); ``m_add`` (n, 2) [kg]; ``t`` the output grid and ``raw`` the inputs as given."""
+    time); ``m_add`` (n, 2) [kg]; ``steer`` (n, 2N + 1) [rad] the reference's per-sample steer of a
+    closed-loop manoeuvre (grid values as given, midpoints by :func:`cubic_to_stage_grid`) or
+    ``None``; ``t`` the output grid and ``raw`` the inputs as given."""
 
     t: np.ndarray
     vx: np.ndarray
@@ -462,6 +469,7 @@ class StagedInputs:
     fz: np.ndarray
     m_add: np.ndarray
     raw: DriveInputs
+    steer: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -472,10 +480,11 @@ class StagedInputs:
         def tile(a: np.ndarray) -> np.ndarray:
             return np.ascontiguousarray(np.tile(a, (m,) + (1,) * (a.ndim - 1)))
 
+        steer = None if self.steer is None else tile(self.steer)
         raw = DriveInputs(t=self.raw.t, vx=tile(self.raw.vx), fz=tile(self.raw.fz),
-                          m_add=tile(self.raw.m_add))
+                          m_add=tile(self.raw.m_add), steer=None if steer is None else tile(self.raw.steer))
         return StagedInputs(t=self.t, vx=tile(self.vx), dvx=tile(self.dvx), fz=tile(self.fz),
-                            m_add=tile(self.m_add), raw=raw)
+                            m_add=tile(self.m_add), raw=raw, steer=steer)
 
 
 def stage_inputs(inputs: DriveInputs, manoeuvre: Manoeuvre, dt: float = DEFAULT_DT) -> StagedInputs:
@@ -488,7 +497,9 @@ def stage_inputs(inputs: DriveInputs, manoeuvre: Manoeuvre, dt: float = DEFAULT_
     return StagedInputs(t=t, vx=np.ascontiguousarray(to_stage_grid(inputs.vx)),
                         dvx=np.ascontiguousarray(stage_slopes(inputs.vx, dt)),
                         fz=np.ascontiguousarray(fz_stage),
-                        m_add=np.ascontiguousarray(inputs.m_add, dtype=float), raw=inputs)
+                        m_add=np.ascontiguousarray(inputs.m_add, dtype=float), raw=inputs,
+                        steer=None if inputs.steer is None else
+                        np.ascontiguousarray(cubic_to_stage_grid(inputs.steer)))
 
 
 @dataclass(frozen=True)
@@ -527,8 +538,10 @@ def integrate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: floa
                              f"({t.size} points, dt = {dt:g} s)", "inputs")
     n = _sample_count(inputs, n_samples, per_sample)
     cols = _param_matrix(params, per_sample, n)
-    t_stage = stage_times(t)
-    steer_stage = steer_on_stage_grid(manoeuvre, t_stage)
+    if inputs is not None and inputs.steer is not None:
+        steer_stage = inputs.steer    # the reference's driver's, per sample (closed loop)
+    else:
+        steer_stage = steer_on_stage_grid(manoeuvre, stage_times(t))[None, :]
 
     if inputs is None:
         vx_stage = np.full((1, 1), float(manoeuvre.speed))  # constant in time: one column
@@ -550,14 +563,15 @@ def integrate_abstract(params: AbstractParams, manoeuvre: Manoeuvre, *, dt: floa
     # static loads for the load-dependent coefficients: at t = 0 (driving straight, before the manoeuvre)
     kparams = kernel_params(cols, madd, added_mass_at, fz_static=fz_stage[:, :, 0],
                             fz0=static_axle_loads(params))
-    _integrate(kparams, steer_stage, np.cos(steer_stage), np.ascontiguousarray(vx_stage),
+    _integrate(kparams, steer_stage, np.ascontiguousarray(np.cos(steer_stage)),
+               np.ascontiguousarray(vx_stage),
                np.ascontiguousarray(dvx_stage), np.ascontiguousarray(fz_stage),
                np.ascontiguousarray(madd), float(dt), out, fail_code, fail_step)
 
     # the moved CoG starts at the origin; translate so the unladen CoG does, as in the reference
     out[_OUT.index("x_front_axle")] -= kparams[:, 16:17]
     out[_OUT.index("x_rear_axle")] -= kparams[:, 16:17]
-    return KernelRun(t=t, series=out, fail_code=fail_code, fail_step=fail_step, steer=steer_stage[0::2],
+    return KernelRun(t=t, series=out, fail_code=fail_code, fail_step=fail_step, steer=steer_stage[:, 0::2],
                      vx=vx_out, fz=fz_out, m_add=madd)
 
 

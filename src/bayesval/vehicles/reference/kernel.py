@@ -27,6 +27,14 @@ from bayesval.vehicles.reference.layout import (
     AUX_LTR_DRIVE,
     AUX_LTR_STEER,
     AUX_LTR_TRIDEM,
+    D_KI,
+    D_KP,
+    D_MAX_STEER,
+    D_N,
+    D_OFFSET,
+    D_PATH,
+    D_PREVIEW_MIN,
+    D_PREVIEW_TIME,
     EV_SATURATED1,
     EV_SATURATED2,
     EV_WHEEL_LIFT,
@@ -42,6 +50,7 @@ from bayesval.vehicles.reference.layout import (
     G_ROLL_LIMIT,
     G_SIGMA,
     GB,
+    I_STEER,
     IDPH1,
     IDPH2,
     IPH1,
@@ -422,6 +431,13 @@ def _observe(k, x, aux, p, steer, vref, tp, flags, work, out, i, geo, events):
     """Outputs at grid point ``k`` (``aux`` and ``work`` hold the right-hand side at this state), and
     the first grid points at which a wheel lifts and at which every tyre of a unit is saturated."""
     _write(out, i, k, x, steer[2 * k], aux, p, geo)
+    _record_events(k, aux, p, tp, flags, work, i, events)
+
+
+@njit(cache=True, error_model="numpy")
+def _record_events(k, aux, p, tp, flags, work, i, events):
+    """The first grid points ``k`` at which a wheel lifts and at which every tyre of a unit is
+    saturated (``aux`` and ``work`` hold the right-hand side at grid point ``k``)."""
     if aux[AUX_LIFT] > 0.0 and events[i, EV_WHEEL_LIFT] < 0:
         events[i, EV_WHEEL_LIFT] = k
     if flags[1] == 0:   # linear tyres never saturate
@@ -461,6 +477,149 @@ def simulate_batch_nb(P, x0, steer_half, dt, vref, tp, flags, geo, out, fail_cod
         ii = np.int64(i)  # prange indices are unsigned; mixing with signed ints would give floats
         code, step = _integrate_one(ii, x0[ii], P[ii], steer_half, dt, vref[ii], tp, flags, geo, out,
                                     events)
+        if code != 0:
+            fail_code[ii] = code
+            fail_step[ii] = step
+            out[:, ii, step:] = np.nan
+
+
+# ------------------------------------------------------------------------------ closed-loop driver
+
+
+@njit(cache=True, inline="always")
+def _foot(drv, n, j, tx, ty):
+    """Squared distance from (tx, ty) to segment ``j`` of the driver's path and the position w of the
+    foot along it (the first and last segments extend the path straight on)."""
+    ax = drv[D_PATH + j]
+    ay = drv[D_PATH + n + j]
+    dx = drv[D_PATH + j + 1] - ax
+    dy = drv[D_PATH + n + j + 1] - ay
+    w = ((tx - ax) * dx + (ty - ay) * dy) / (dx * dx + dy * dy)
+    if j > 0:
+        w = max(w, 0.0)
+    if j < n - 2:
+        w = min(w, 1.0)
+    fx = ax + w * dx - tx
+    fy = ay + w * dy - ty
+    return fx * fx + fy * fy, w
+
+
+@njit(cache=True, error_model="numpy")
+def course_error_nb(x, drv, l11, work):
+    """Course error a [rad] of the path-following driver at the state ``x`` and its feed-forward
+    steer δ_ff [rad]: a is the angle from the direction of travel χ_T of the tracked point T to its
+    aim direction θ + atan(e / l_p).
+
+    T is the front-axle midpoint (``l11`` [m] ahead of O1) moved ``drv[D_OFFSET]`` [m] to the left;
+    θ is the path's tangent angle at T's nearest path point, e [m] the distance of the path to the
+    left of T and l_p = max(preview_min, preview_time · u1) [m] the preview distance: T aims at the
+    path point l_p ahead of its nearest one, in the path frame (the single-point preview of
+    MacAdam 1981, with the aim-point geometry of the Stanley controller, Hoffmann et al. 2007, under
+    which a kinematic vehicle's T converges as ė = −(u1 / l_p) e). θ and δ_ff are interpolated
+    linearly between the path's vertices. The nearest segment is found by descent from the one of the
+    previous call, kept in ``work[N_WORK]`` (the path is sampled finely and does not come back near
+    itself).
+    """
+    psi = x[IPSI]
+    c = np.cos(psi)
+    s = np.sin(psi)
+    off = drv[D_OFFSET]
+    tx = x[IX] + l11 * c - off * s
+    ty = x[IY] + l11 * s + off * c
+    u = x[IU1]
+    r = x[IR1]
+    chi = psi + np.arctan2(x[IV1] + r * l11, u - r * off)
+    n = np.int64(drv[D_N])
+    j = np.int64(work[N_WORK])
+    d, w = _foot(drv, n, j, tx, ty)
+    while j + 2 < n:
+        dn, wn = _foot(drv, n, j + 1, tx, ty)
+        if dn >= d:
+            break
+        j += 1
+        d, w = dn, wn
+    while j > 0:
+        dn, wn = _foot(drv, n, j - 1, tx, ty)
+        if dn >= d:
+            break
+        j -= 1
+        d, w = dn, wn
+    work[N_WORK] = j
+    bx = D_PATH + j
+    by = D_PATH + n + j
+    dx = drv[bx + 1] - drv[bx]
+    dy = drv[by + 1] - drv[by]
+    fx = drv[bx] + w * dx - tx
+    fy = drv[by] + w * dy - ty
+    e = (dx * fy - dy * fx) / np.sqrt(dx * dx + dy * dy)
+    wc = min(max(w, 0.0), 1.0)
+    bt = D_PATH + 2 * n + j
+    bf = D_PATH + 3 * n + j
+    theta = drv[bt] + wc * (drv[bt + 1] - drv[bt])
+    ff = drv[bf] + wc * (drv[bf + 1] - drv[bf])
+    lp = max(drv[D_PREVIEW_MIN], drv[D_PREVIEW_TIME] * abs(u))
+    a = theta + np.arctan(e / lp) - chi
+    return np.arctan2(np.sin(a), np.cos(a)), ff
+
+
+@njit(cache=True, error_model="numpy")
+def driver_nb(x, drv, l11, work):
+    """(δ [rad], dz/dt [rad/s]) of the path-following driver at the state ``x``: a PI law on the
+    course error a (:func:`course_error_nb`), δ = kp · a + z with the integral part z = x[I_STEER],
+    dz/dt = ki · a, δ limited to ±max_steer (z then held: no wind-up). In a steady state a = 0, i.e.
+    T travels parallel to the path on its line: no offset on a straight line or a circle, whatever the
+    tyres' slip."""
+    a, ff = course_error_nb(x, drv, l11, work)
+    delta = ff + drv[D_KP] * a + x[I_STEER]
+    rate = drv[D_KI] * a
+    limit = drv[D_MAX_STEER]
+    if delta > limit:
+        delta = limit
+        rate = min(rate, 0.0)
+    elif delta < -limit:
+        delta = -limit
+        rate = max(rate, 0.0)
+    return delta, rate
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_rhs_cl(x, j, dx, aux, p, drv, vref, tp, flags, work, out, i, geo, events):
+    """:func:`_stage_rhs` of a closed-loop run: δ from the driver (:func:`driver_nb`)."""
+    delta, rate = driver_nb(x, drv, geo[0], work)
+    rhs_work_nb(x, delta, vref, p, tp, flags, dx, aux, work)
+    dx[I_STEER] = rate
+
+
+@njit(cache=True, error_model="numpy")
+def _observe_cl(k, x, aux, p, drv, vref, tp, flags, work, out, i, geo, events):
+    """:func:`_observe` of a closed-loop run: the steer output is the driver's."""
+    delta, _ = driver_nb(x, drv, geo[0], work)
+    _write(out, i, k, x, delta, aux, p, geo)
+    _record_events(k, aux, p, tp, flags, work, i, events)
+
+
+_rk4_cl = make_rk4(_stage_rhs_cl, _observe_cl, _check)
+
+
+@njit(cache=True, error_model="numpy")
+def _integrate_one_cl(i, x0, p, drv, dt, vref, tp, flags, geo, out, events):
+    """:func:`_integrate_one` of a closed-loop run."""
+    work = np.empty(N_WORK + 1)
+    work[N_WORK] = 0.0   # the driver's nearest path segment
+    return _rk4_cl(x0.copy(), dt, out.shape[2], np.empty(N_AUX), p, drv, vref, tp, flags, work, out, i,
+                   geo, events)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def simulate_closed_loop_nb(P, x0, drv, dt, vref, tp, flags, geo, out, fail_code, fail_step, events):
+    """:func:`simulate_batch_nb` with the path-following driver in the loop: ``x0`` (n, N_STATE_CL)
+    carries the initial steering angle after the vehicle's state, ``drv`` is the driver row (layout
+    ``D_*``: parameters, then the target path's vertices and tangent angles); the steer each sample's
+    driver produced is its ``steer`` output."""
+    for i in prange(P.shape[0]):
+        ii = np.int64(i)
+        code, step = _integrate_one_cl(ii, x0[ii], P[ii], drv, dt, vref[ii], tp, flags, geo, out,
+                                       events)
         if code != 0:
             fail_code[ii] = code
             fail_step[ii] = step

@@ -51,3 +51,12 @@ ROLLED_OVER = 2  # failure code: |roll angle| beyond roll_limit
 FAIL_REASONS = {NONFINITE: "non-finite state (integration diverged)",
                 ROLLED_OVER: "rolled over: |roll angle| exceeded roll_limit"}
 
+
+# closed-loop (path-following) runs: the integral part of the driver's steer [rad] is one more state
+# after the vehicle's
+I_STEER = N_STATE
+N_STATE_CL = N_STATE + 1
+# the driver row of :func:`bayesval.vehicles.reference.kernel.simulate_closed_loop_nb`: the driver's
+# parameters, then the target polyline's x, y [m] and tangent angle [rad] at its n vertices
+D_N, D_PREVIEW_TIME, D_PREVIEW_MIN, D_KP, D_KI, D_OFFSET, D_MAX_STEER = range(7)
+D_PATH = 7

@@ -13,7 +13,7 @@ from bayesval.manoeuvres import Manoeuvre
 from bayesval.vehicles.integration import steer_on_stage_grid
 from bayesval.vehicles.outputs import AXLE_GROUPS, AXLES, DEFAULT_DT, make_dataset
 from bayesval.vehicles.params import G
-from bayesval.vehicles.reference.kernel import rhs_nb, simulate_batch_nb
+from bayesval.vehicles.reference.kernel import rhs_nb, simulate_batch_nb, simulate_closed_loop_nb
 from bayesval.vehicles.reference.layout import (
     A_FZ,
     AB,
@@ -30,11 +30,12 @@ from bayesval.vehicles.reference.layout import (
     N_EVENTS,
     N_OUT,
     N_STATE,
+    N_STATE_CL,
     NA,
     ROLLED_OVER,
     TIME_VARS,
 )
-from bayesval.vehicles.reference.packing import parameter_rows
+from bayesval.vehicles.reference.packing import driver_row, parameter_rows
 from bayesval.vehicles.reference.validity import assess
 from bayesval.vehicles.reference_params import ReferenceParams
 
@@ -133,16 +134,22 @@ class ReferenceModel:
         P, per_sample = self.sample_parameters(samples, float(manoeuvre.speed))
         vref = np.ascontiguousarray(per_sample["speed"])
         n = P.shape[0]
-        # the stage grid as linspace: integration.stage_times(t) differs from it in the last bit at some
-        # midpoints, which would move the reference's numbers (and tiny d by up to ~1e-9 relative)
-        steer_half = steer_on_stage_grid(manoeuvre, np.linspace(0.0, t[-1], 2 * (t.size - 1) + 1))
         x0 = self.initial_state(P, vref)
         out = np.empty((N_OUT, n, t.size))
         fail_code = np.zeros(n, np.int64)
         fail_step = np.full(n, -1, np.int64)
         events = np.full((n, N_EVENTS), -1, np.int64)
-        simulate_batch_nb(P, x0, steer_half, float(dt), vref, self._tp, self._flags,
-                          self._geo, out, fail_code, fail_step, events)
+        if manoeuvre.closed_loop:
+            # the driver in the loop; its integral steer starts at 0 (straight running)
+            x0 = np.concatenate([x0, np.zeros((n, N_STATE_CL - N_STATE))], axis=1)
+            simulate_closed_loop_nb(P, x0, driver_row(self.params, manoeuvre), float(dt), vref, self._tp,
+                                    self._flags, self._geo, out, fail_code, fail_step, events)
+        else:
+            # the stage grid as linspace: integration.stage_times(t) differs from it in the last bit at
+            # some midpoints, which would move the reference's numbers (and tiny d by ~1e-9 relative)
+            steer_half = steer_on_stage_grid(manoeuvre, np.linspace(0.0, t[-1], 2 * (t.size - 1) + 1))
+            simulate_batch_nb(P, x0, steer_half, float(dt), vref, self._tp, self._flags,
+                              self._geo, out, fail_code, fail_step, events)
         fail_time = fail_step * float(dt)
         lift_step = events[:, EV_WHEEL_LIFT]
         lift_time = np.where(lift_step >= 0, lift_step * float(dt), np.nan)

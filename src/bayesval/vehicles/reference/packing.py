@@ -21,6 +21,14 @@ from bayesval.vehicles.reference.layout import (
     A_UNIT,
     A_X,
     AB,
+    D_KI,
+    D_KP,
+    D_MAX_STEER,
+    D_N,
+    D_OFFSET,
+    D_PATH,
+    D_PREVIEW_MIN,
+    D_PREVIEW_TIME,
     G_C5,
     G_DRAG,
     G_FR,
@@ -177,3 +185,27 @@ def parameter_rows(p: ReferenceParams, lky: np.ndarray, s: dict[str, np.ndarray]
     }
     return P, per_sample
 
+
+
+def driver_row(params, manoeuvre) -> np.ndarray:
+    """The driver row of a closed-loop run (layout ``D_*``) for a
+    :class:`bayesval.manoeuvres.PathFollowing` manoeuvre: the driver's parameters, then the target
+    path moved to the tracked point's start in the ground frame (the steer axle's midpoint at
+    (l11, 0) from O1, or the wheel ``tracked_side`` · track11/2 to its left), its tangent angles and
+    the feed-forward steer of its curvature κ: the kinematic (Ackermann) road-wheel angle
+    δ_ff = sign(κ) atan(L1 / R_d) at which the tracked point runs on radius 1/|κ|, with L1 = l11 + l12
+    and R_d = √(1/κ² − L1²) + sign(κ) · offset the drive axle's radius (offset: the tracked point's
+    distance left of the steer axle's midpoint)."""
+    x, y, theta, kappa = (np.asarray(a, dtype=float) for a in manoeuvre.path())
+    offset = manoeuvre.tracked_side * 0.5 * params.track11
+    wheelbase = params.l11 + params.l12
+    sign = np.sign(kappa)
+    with np.errstate(divide="ignore"):
+        radius = np.where(kappa != 0.0, 1.0 / np.abs(kappa), np.inf)
+    drive_radius = np.sqrt(np.maximum(radius**2 - wheelbase**2, 0.0)) + sign * offset
+    ff = np.where(kappa != 0.0, sign * np.arctan2(wheelbase, drive_radius), 0.0)
+    head = np.zeros(D_PATH)
+    head[[D_N, D_PREVIEW_TIME, D_PREVIEW_MIN, D_KP, D_KI, D_OFFSET, D_MAX_STEER]] = (
+        x.size, manoeuvre.preview_time, manoeuvre.preview_min, manoeuvre.kp, manoeuvre.ki, offset,
+        manoeuvre.max_steer)
+    return np.concatenate([head, x + params.l11, y + offset, theta, ff])
