@@ -7,7 +7,15 @@ import pytest
 from scipy.optimize import brentq
 
 from bayesval.manoeuvres import NinetyDegreeTurn, StepSteer
-from bayesval.metrics import EXTRA_KEYS, METRIC_KEYS, STANDARD_KEYS, UNITS, compute_metrics, max_offtracking
+from bayesval.metrics import (
+    EXTRA_KEYS,
+    METRIC_KEYS,
+    PBS_KEYS,
+    STANDARD_KEYS,
+    UNITS,
+    compute_metrics,
+    max_offtracking,
+)
 from bayesval.vehicles.outputs import AXLES, make_dataset
 
 
@@ -37,7 +45,7 @@ def test_metric_keys_are_table_5_4_in_order_with_units():
     assert METRIC_KEYS == ("peak_yaw_rate_tractor", "peak_yaw_rate_trailer", "peak_lat_acc_tractor",
                            "peak_lat_acc_trailer", "rearward_amplification", "rise_time_lat_acc_tractor",
                            "rise_time_lat_acc_trailer", "peak_low_speed_offtracking")
-    assert set(UNITS) == set(METRIC_KEYS) | set(EXTRA_KEYS) | set(STANDARD_KEYS)
+    assert set(UNITS) == set(METRIC_KEYS) | set(EXTRA_KEYS) | set(STANDARD_KEYS) | set(PBS_KEYS)
 
 
 def test_cubic_ramp_rise_time_peak_and_rwa():

@@ -37,6 +37,18 @@ reached) they are NaN.
 - ``understeer_gradient_tractor`` [rad/(m/s²)]: d(δ − L1/R)/d a_y1 (ISO 14792 / ISO 4138), the
   least-squares slope over a_y1 in the manoeuvre's [ay_min, ay_max] with R = vx1/ψ̇1 and
   L1 the manoeuvre's ``wheelbase`` (:class:`bayesval.manoeuvres.SteadyCircle`).
+
+Off-tracking keys of the PBS high-speed standards (:data:`PBS_KEYS`), from the paths of the steer
+axle's midpoint (``x/y_front_axle``) and the rearmost axle's midpoint (``x/y_rear_axle``):
+- ``high_speed_transient_offtracking`` [m]: in a lane change (:class:`bayesval.manoeuvres.LaneChange`),
+  the largest lateral (ground y) overshoot of the rearmost axle beyond the steer axle's final lateral
+  position, max_t s · (y_r(t) − y_f(t_end)) with s the sign of the lane change y_f(t_end) − y_f(0);
+  0 when the rearmost axle never passes it.
+- ``high_speed_steady_offtracking`` [m]: in a steady high-speed turn, the offset of the rearmost axle
+  from the steer axle's traced path (the distance of ``max_offtracking``'s path, lead-in included),
+  positive when the rearmost axle runs outside it (the PBS sign: at speed the semitrailer drifts
+  outwards), negative inside; measured at the end of the manoeuvre's plateau (the end of the steady
+  part), or at the end of the run without one.
 """
 
 from __future__ import annotations
@@ -70,6 +82,9 @@ EXTRA_KEYS: tuple[str, ...] = tuple(f"{kind}_{sig}" for kind in ("peak_time", "o
 STANDARD_KEYS: tuple[str, ...] = ("rearward_amplification_yaw_rate", "yaw_damping_ratio",
                                   "understeer_gradient_tractor")
 
+#: off-tracking metrics of the PBS high-speed standards (module docstring)
+PBS_KEYS: tuple[str, ...] = ("high_speed_transient_offtracking", "high_speed_steady_offtracking")
+
 #: fit band [m/s²] and wheelbase L1 [m] of the understeer gradient for a manoeuvre that names none
 #: (those of :class:`bayesval.manoeuvres.SteadyCircle`)
 UNDERSTEER_DEFAULTS = {"ay_min": 0.5, "ay_max": 1.5, "wheelbase": 3.70}
@@ -80,6 +95,7 @@ UNITS: dict[str, str] = {
     "peak_yaw_rate_tractor": "rad/s", "peak_yaw_rate_trailer": "rad/s",
     "peak_lat_acc_tractor": "m/s^2", "peak_lat_acc_trailer": "m/s^2", "rearward_amplification": "1",
     "rise_time_lat_acc_tractor": "s", "rise_time_lat_acc_trailer": "s", "peak_low_speed_offtracking": "m",
+    "high_speed_transient_offtracking": "m", "high_speed_steady_offtracking": "m",
     **{f"peak_time_{s}": "s" for s in SIGNALS}, **{f"overshoot_{s}": "%" for s in SIGNALS},
     **{f"settling_time_{s}": "s" for s in SIGNALS},
 }
@@ -98,6 +114,8 @@ LABELS: dict[str, str] = {
     "rise_time_lat_acc_tractor": "t_r,ay1 rise time tractor lateral acc.",
     "rise_time_lat_acc_trailer": "t_r,ay2 rise time semitrailer lateral acc.",
     "peak_low_speed_offtracking": "M_p,LSOT peak low-speed off-tracking",
+    "high_speed_transient_offtracking": "HSTO high-speed transient off-tracking (PBS)",
+    "high_speed_steady_offtracking": "HSSO high-speed steady off-tracking (PBS)",
     **{f"peak_time_{s}": f"peak time of {s.replace('_', ' ')}" for s in SIGNALS},
     **{f"overshoot_{s}": f"overshoot of {s.replace('_', ' ')}" for s in SIGNALS},
     **{f"settling_time_{s}": f"settling time of {s.replace('_', ' ')}" for s in SIGNALS},
@@ -350,6 +368,59 @@ def max_offtracking(xf: np.ndarray, yf: np.ndarray, xr: np.ndarray, yr: np.ndarr
     return out
 
 
+def transient_offtracking(yf: np.ndarray, yr: np.ndarray) -> np.ndarray:
+    """High-speed transient off-tracking [m] per row: max_t s · (yr(t) − yf[-1]), s = sign(yf[-1] −
+    yf[0]) the direction of the lane change, at least 0 (module docstring)."""
+    yf = np.asarray(yf, dtype=float)
+    yr = np.asarray(yr, dtype=float)
+    final = yf[:, -1:]
+    side = np.where(final >= yf[:, :1], 1.0, -1.0)
+    return np.maximum(np.max(side * (yr - final), axis=-1), 0.0)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _side_distance(xf, yf, xr, yr, k, out):
+    """Per row, the distance of (xr, yr)[k] from the polyline traced by (xf, yf)[:k + 1] (with the
+    lead-in of :func:`_max_distance`), negative when it lies to the left of the path."""
+    for i in prange(xf.shape[0]):
+        ok = True
+        for q in range(k + 1):
+            if not (np.isfinite(xf[i, q]) and np.isfinite(yf[i, q]) and np.isfinite(xr[i, q])
+                    and np.isfinite(yr[i, q])):
+                ok = False
+                break
+        if not ok:
+            out[i] = np.nan
+            continue
+        ax = xf[i, 0] - xr[i, 0]
+        ay = yf[i, 0] - yr[i, 0]
+        m = k + 2
+        px = np.empty(m)
+        py = np.empty(m)
+        px[0] = xf[i, 0] - 2.0 * ax
+        py[0] = yf[i, 0] - 2.0 * ay
+        px[1:] = xf[i, :k + 1]
+        py[1:] = yf[i, :k + 1]
+        s = np.empty(m)
+        s[0] = 0.0
+        for q in range(1, m):
+            s[q] = s[q - 1] + np.sqrt((px[q] - px[q - 1]) ** 2 + (py[q] - py[q - 1]) ** 2)
+        d, j = _distance_to_path(px, py, s, xr[i, k], yr[i, k], m - 2)
+        cross = (px[j + 1] - px[j]) * (yr[i, k] - py[j]) - (py[j + 1] - py[j]) * (xr[i, k] - px[j])
+        out[i] = -d if cross > 0.0 else d
+
+
+def steady_offtracking(xf: np.ndarray, yf: np.ndarray, xr: np.ndarray, yr: np.ndarray,
+                       yaw_rate: np.ndarray, k: int) -> np.ndarray:
+    """High-speed steady off-tracking [m] per row at grid index ``k``: the distance of the rear point
+    (xr, yr) from the path traced by the front point (xf, yf) up to ``k``, positive outside the turn
+    (the turn's side from the sign of the tractor yaw rate at ``k``; module docstring)."""
+    arrs = [np.ascontiguousarray(a, dtype=float) for a in (xf, yf, xr, yr)]
+    right = np.empty(arrs[0].shape[0])
+    _side_distance(*arrs, int(k), right)
+    return right * np.where(np.asarray(yaw_rate, dtype=float)[:, k] < 0.0, -1.0, 1.0)
+
+
 def _extrema(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Interior local extrema of one row (times, values), refined by the parabola through each extreme
     sample and its neighbours."""
@@ -412,7 +483,7 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] |
     ``keys`` restricts the result to those metric keys (unknown ones are left out), computing only
     what they need; ``None`` gives every key of :data:`METRIC_KEYS` and :data:`EXTRA_KEYS`.
     """
-    wanted = set((*METRIC_KEYS, *EXTRA_KEYS, *STANDARD_KEYS) if keys is None else keys)
+    wanted = set((*METRIC_KEYS, *EXTRA_KEYS, *STANDARD_KEYS, *PBS_KEYS) if keys is None else keys)
     t = run["time"].values
     n = run.sizes["sample"]
     failed = run["failed"].values.astype(bool) if "failed" in run else np.zeros(n, bool)
@@ -465,9 +536,17 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] |
             run["x_front_axle"].values, run["y_front_axle"].values,
             run["x_rear_axle"].values, run["y_rear_axle"].values)
 
+    if "high_speed_transient_offtracking" in wanted:
+        values["high_speed_transient_offtracking"] = transient_offtracking(run["y_front_axle"].values,
+                                                                           run["y_rear_axle"].values)
+    if "high_speed_steady_offtracking" in wanted:
+        values["high_speed_steady_offtracking"] = steady_offtracking(
+            run["x_front_axle"].values, run["y_front_axle"].values, run["x_rear_axle"].values,
+            run["y_rear_axle"].values, run["yaw_rate1"].values, stop)
+
     # Built in one go: adding variables one at a time re-aligns the Dataset on every assignment.
     data = {key: ("sample", np.where(failed, np.nan, values[key]).astype(float), {"units": UNITS[key]})
-            for key in (*METRIC_KEYS, *EXTRA_KEYS, *STANDARD_KEYS) if key in wanted}
+            for key in (*METRIC_KEYS, *EXTRA_KEYS, *STANDARD_KEYS, *PBS_KEYS) if key in wanted}
     return xr.Dataset(data, coords={"sample": run["sample"].values},
                       attrs={"manoeuvre": manoeuvre.name, "model": run.attrs.get("model", "")})
 

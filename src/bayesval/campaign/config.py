@@ -491,8 +491,8 @@ class Study:
             from bayesval import metrics as metrics_module
         except ImportError:  # metrics module not installed: checked when the campaign runs
             return
-        known = tuple(getattr(metrics_module, "METRIC_KEYS", ())) + tuple(
-            getattr(metrics_module, "EXTRA_KEYS", ())) + tuple(getattr(metrics_module, "STANDARD_KEYS", ()))
+        known = tuple(key for group in ("METRIC_KEYS", "EXTRA_KEYS", "STANDARD_KEYS", "PBS_KEYS")
+                      for key in getattr(metrics_module, group, ()))
         blocks = ([(("manoeuvres", i, "metrics"), m.metrics) for i, m in enumerate(self.spec.manoeuvres)]
                   or [(("metrics",), self.spec.metrics)])
         for path, metrics in blocks:

@@ -30,9 +30,7 @@ from bayesval.vehicles.reference.layout import (
     D_KI,
     D_KP,
     D_MAX_STEER,
-    D_N,
     D_OFFSET,
-    D_PATH,
     D_PREVIEW_MIN,
     D_PREVIEW_TIME,
     EV_SATURATED1,
@@ -487,17 +485,17 @@ def simulate_batch_nb(P, x0, steer_half, dt, vref, tp, flags, geo, out, fail_cod
 
 
 @njit(cache=True, inline="always")
-def _foot(drv, n, j, tx, ty):
+def _foot(path, j, tx, ty):
     """Squared distance from (tx, ty) to segment ``j`` of the driver's path and the position w of the
     foot along it (the first and last segments extend the path straight on)."""
-    ax = drv[D_PATH + j]
-    ay = drv[D_PATH + n + j]
-    dx = drv[D_PATH + j + 1] - ax
-    dy = drv[D_PATH + n + j + 1] - ay
+    ax = path[0, j]
+    ay = path[1, j]
+    dx = path[0, j + 1] - ax
+    dy = path[1, j + 1] - ay
     w = ((tx - ax) * dx + (ty - ay) * dy) / (dx * dx + dy * dy)
     if j > 0:
         w = max(w, 0.0)
-    if j < n - 2:
+    if j < path.shape[1] - 2:
         w = min(w, 1.0)
     fx = ax + w * dx - tx
     fy = ay + w * dy - ty
@@ -505,12 +503,13 @@ def _foot(drv, n, j, tx, ty):
 
 
 @njit(cache=True, error_model="numpy")
-def course_error_nb(x, drv, l11, work):
+def course_error_nb(x, path, geo, work):
     """Course error a [rad] of the path-following driver at the state ``x`` and its feed-forward
     steer δ_ff [rad]: a is the angle from the direction of travel χ_T of the tracked point T to its
     aim direction θ + atan(e / l_p).
 
-    T is the front-axle midpoint (``l11`` [m] ahead of O1) moved ``drv[D_OFFSET]`` [m] to the left;
+    T is the front-axle midpoint (l11 = ``geo[0]`` [m] ahead of O1) moved ``geo[D_OFFSET]`` [m] to the
+    left; ``path`` (4, n) holds the path's vertices x, y, tangent angles θ and feed-forward steer;
     θ is the path's tangent angle at T's nearest path point, e [m] the distance of the path to the
     left of T and l_p = max(preview_min, preview_time · u1) [m] the preview distance: T aims at the
     path point l_p ahead of its nearest one, in the path frame (the single-point preview of
@@ -523,56 +522,53 @@ def course_error_nb(x, drv, l11, work):
     psi = x[IPSI]
     c = np.cos(psi)
     s = np.sin(psi)
-    off = drv[D_OFFSET]
+    l11 = geo[0]
+    off = geo[D_OFFSET]
     tx = x[IX] + l11 * c - off * s
     ty = x[IY] + l11 * s + off * c
     u = x[IU1]
     r = x[IR1]
     chi = psi + np.arctan2(x[IV1] + r * l11, u - r * off)
-    n = np.int64(drv[D_N])
+    n = path.shape[1]
     j = np.int64(work[N_WORK])
-    d, w = _foot(drv, n, j, tx, ty)
+    d, w = _foot(path, j, tx, ty)
     while j + 2 < n:
-        dn, wn = _foot(drv, n, j + 1, tx, ty)
+        dn, wn = _foot(path, j + 1, tx, ty)
         if dn >= d:
             break
         j += 1
         d, w = dn, wn
     while j > 0:
-        dn, wn = _foot(drv, n, j - 1, tx, ty)
+        dn, wn = _foot(path, j - 1, tx, ty)
         if dn >= d:
             break
         j -= 1
         d, w = dn, wn
     work[N_WORK] = j
-    bx = D_PATH + j
-    by = D_PATH + n + j
-    dx = drv[bx + 1] - drv[bx]
-    dy = drv[by + 1] - drv[by]
-    fx = drv[bx] + w * dx - tx
-    fy = drv[by] + w * dy - ty
+    dx = path[0, j + 1] - path[0, j]
+    dy = path[1, j + 1] - path[1, j]
+    fx = path[0, j] + w * dx - tx
+    fy = path[1, j] + w * dy - ty
     e = (dx * fy - dy * fx) / np.sqrt(dx * dx + dy * dy)
     wc = min(max(w, 0.0), 1.0)
-    bt = D_PATH + 2 * n + j
-    bf = D_PATH + 3 * n + j
-    theta = drv[bt] + wc * (drv[bt + 1] - drv[bt])
-    ff = drv[bf] + wc * (drv[bf + 1] - drv[bf])
-    lp = max(drv[D_PREVIEW_MIN], drv[D_PREVIEW_TIME] * abs(u))
+    theta = path[2, j] + wc * (path[2, j + 1] - path[2, j])
+    ff = path[3, j] + wc * (path[3, j + 1] - path[3, j])
+    lp = max(geo[D_PREVIEW_MIN], geo[D_PREVIEW_TIME] * abs(u))
     a = theta + np.arctan(e / lp) - chi
     return np.arctan2(np.sin(a), np.cos(a)), ff
 
 
 @njit(cache=True, error_model="numpy")
-def driver_nb(x, drv, l11, work):
+def driver_nb(x, path, geo, work):
     """(δ [rad], dz/dt [rad/s]) of the path-following driver at the state ``x``: a PI law on the
     course error a (:func:`course_error_nb`), δ = kp · a + z with the integral part z = x[I_STEER],
     dz/dt = ki · a, δ limited to ±max_steer (z then held: no wind-up). In a steady state a = 0, i.e.
     T travels parallel to the path on its line: no offset on a straight line or a circle, whatever the
     tyres' slip."""
-    a, ff = course_error_nb(x, drv, l11, work)
-    delta = ff + drv[D_KP] * a + x[I_STEER]
-    rate = drv[D_KI] * a
-    limit = drv[D_MAX_STEER]
+    a, ff = course_error_nb(x, path, geo, work)
+    delta = ff + geo[D_KP] * a + x[I_STEER]
+    rate = geo[D_KI] * a
+    limit = geo[D_MAX_STEER]
     if delta > limit:
         delta = limit
         rate = min(rate, 0.0)
@@ -583,17 +579,17 @@ def driver_nb(x, drv, l11, work):
 
 
 @njit(cache=True, error_model="numpy")
-def _stage_rhs_cl(x, j, dx, aux, p, drv, vref, tp, flags, work, out, i, geo, events):
+def _stage_rhs_cl(x, j, dx, aux, p, path, vref, tp, flags, work, out, i, geo, events):
     """:func:`_stage_rhs` of a closed-loop run: δ from the driver (:func:`driver_nb`)."""
-    delta, rate = driver_nb(x, drv, geo[0], work)
+    delta, rate = driver_nb(x, path, geo, work)
     rhs_work_nb(x, delta, vref, p, tp, flags, dx, aux, work)
     dx[I_STEER] = rate
 
 
 @njit(cache=True, error_model="numpy")
-def _observe_cl(k, x, aux, p, drv, vref, tp, flags, work, out, i, geo, events):
+def _observe_cl(k, x, aux, p, path, vref, tp, flags, work, out, i, geo, events):
     """:func:`_observe` of a closed-loop run: the steer output is the driver's."""
-    delta, _ = driver_nb(x, drv, geo[0], work)
+    delta, _ = driver_nb(x, path, geo, work)
     _write(out, i, k, x, delta, aux, p, geo)
     _record_events(k, aux, p, tp, flags, work, i, events)
 
@@ -602,23 +598,27 @@ _rk4_cl = make_rk4(_stage_rhs_cl, _observe_cl, _check)
 
 
 @njit(cache=True, error_model="numpy")
-def _integrate_one_cl(i, x0, p, drv, dt, vref, tp, flags, geo, out, events):
+def _integrate_one_cl(i, x0, p, path, dt, vref, tp, flags, geo, out, events):
     """:func:`_integrate_one` of a closed-loop run."""
     work = np.empty(N_WORK + 1)
     work[N_WORK] = 0.0   # the driver's nearest path segment
-    return _rk4_cl(x0.copy(), dt, out.shape[2], np.empty(N_AUX), p, drv, vref, tp, flags, work, out, i,
+    return _rk4_cl(x0.copy(), dt, out.shape[2], np.empty(N_AUX), p, path, vref, tp, flags, work, out, i,
                    geo, events)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def simulate_closed_loop_nb(P, x0, drv, dt, vref, tp, flags, geo, out, fail_code, fail_step, events):
+def simulate_closed_loop_nb(P, x0, path, dt, vref, tp, flags, geo, out, fail_code, fail_step, events):
     """:func:`simulate_batch_nb` with the path-following driver in the loop: ``x0`` (n, N_STATE_CL)
-    carries the initial steering angle after the vehicle's state, ``drv`` is the driver row (layout
-    ``D_*``: parameters, then the target path's vertices and tangent angles); the steer each sample's
-    driver produced is its ``steer`` output."""
+    carries the driver's integral steer after the vehicle's state, ``path`` (4, n_vertex) the target
+    path (:func:`course_error_nb`), ``geo`` the geometry followed by the driver's parameters (layout
+    ``D_*``); the steer each sample's driver produced is its ``steer`` output.
+
+    ``path`` is two-dimensional where the open-loop steer is one-dimensional: the two RK4 drivers are
+    closures of one function, and numba's on-disk cache tells their compiled code apart only by the
+    argument types."""
     for i in prange(P.shape[0]):
         ii = np.int64(i)
-        code, step = _integrate_one_cl(ii, x0[ii], P[ii], drv, dt, vref[ii], tp, flags, geo, out,
+        code, step = _integrate_one_cl(ii, x0[ii], P[ii], path, dt, vref[ii], tp, flags, geo, out,
                                        events)
         if code != 0:
             fail_code[ii] = code

@@ -56,7 +56,7 @@ FAIL_REASONS = {NONFINITE: "non-finite state (integration diverged)",
 # after the vehicle's
 I_STEER = N_STATE
 N_STATE_CL = N_STATE + 1
-# the driver row of :func:`bayesval.vehicles.reference.kernel.simulate_closed_loop_nb`: the driver's
-# parameters, then the target polyline's x, y [m] and tangent angle [rad] at its n vertices
-D_N, D_PREVIEW_TIME, D_PREVIEW_MIN, D_KP, D_KI, D_OFFSET, D_MAX_STEER = range(7)
-D_PATH = 7
+# the driver's parameters, after the geometry (l11, lc12, lc21, l23) in the ``geo`` argument of
+# :func:`bayesval.vehicles.reference.kernel.simulate_closed_loop_nb`; its ``path`` argument (4, n) holds
+# the target polyline's x, y [m], tangent angle [rad] and feed-forward steer [rad] at its n vertices
+D_PREVIEW_TIME, D_PREVIEW_MIN, D_KP, D_KI, D_OFFSET, D_MAX_STEER = range(4, 10)

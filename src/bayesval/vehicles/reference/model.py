@@ -35,7 +35,7 @@ from bayesval.vehicles.reference.layout import (
     ROLLED_OVER,
     TIME_VARS,
 )
-from bayesval.vehicles.reference.packing import driver_row, parameter_rows
+from bayesval.vehicles.reference.packing import driver_inputs, parameter_rows
 from bayesval.vehicles.reference.validity import assess
 from bayesval.vehicles.reference_params import ReferenceParams
 
@@ -142,8 +142,9 @@ class ReferenceModel:
         if manoeuvre.closed_loop:
             # the driver in the loop; its integral steer starts at 0 (straight running)
             x0 = np.concatenate([x0, np.zeros((n, N_STATE_CL - N_STATE))], axis=1)
-            simulate_closed_loop_nb(P, x0, driver_row(self.params, manoeuvre), float(dt), vref, self._tp,
-                                    self._flags, self._geo, out, fail_code, fail_step, events)
+            path, driver = driver_inputs(self.params, manoeuvre)
+            simulate_closed_loop_nb(P, x0, path, float(dt), vref, self._tp, self._flags,
+                                    np.concatenate([self._geo, driver]), out, fail_code, fail_step, events)
         else:
             # the stage grid as linspace: integration.stage_times(t) differs from it in the last bit at
             # some midpoints, which would move the reference's numbers (and tiny d by ~1e-9 relative)

@@ -24,9 +24,7 @@ from bayesval.vehicles.reference.layout import (
     D_KI,
     D_KP,
     D_MAX_STEER,
-    D_N,
     D_OFFSET,
-    D_PATH,
     D_PREVIEW_MIN,
     D_PREVIEW_TIME,
     G_C5,
@@ -187,14 +185,14 @@ def parameter_rows(p: ReferenceParams, lky: np.ndarray, s: dict[str, np.ndarray]
 
 
 
-def driver_row(params, manoeuvre) -> np.ndarray:
-    """The driver row of a closed-loop run (layout ``D_*``) for a
-    :class:`bayesval.manoeuvres.PathFollowing` manoeuvre: the driver's parameters, then the target
-    path moved to the tracked point's start in the ground frame (the steer axle's midpoint at
-    (l11, 0) from O1, or the wheel ``tracked_side`` · track11/2 to its left), its tangent angles and
-    the feed-forward steer of its curvature κ: the kinematic (Ackermann) road-wheel angle
-    δ_ff = sign(κ) atan(L1 / R_d) at which the tracked point runs on radius 1/|κ|, with L1 = l11 + l12
-    and R_d = √(1/κ² − L1²) + sign(κ) · offset the drive axle's radius (offset: the tracked point's
+def driver_inputs(params, manoeuvre) -> tuple[np.ndarray, np.ndarray]:
+    """The ``path`` (4, n) and the driver's parameters (layout ``D_*``, after the geometry in ``geo``)
+    of a closed-loop run of a :class:`bayesval.manoeuvres.PathFollowing` manoeuvre: the target path
+    moved to the tracked point's start in the ground frame (the steer axle's midpoint at (l11, 0) from
+    O1, or the wheel ``tracked_side`` · track11/2 to its left), its tangent angles and the feed-forward
+    steer of its curvature κ: the kinematic (Ackermann) road-wheel angle δ_ff = sign(κ) atan(L1 / R_d)
+    at which the tracked point runs on radius 1/|κ|, with L1 = l11 + l12 and
+    R_d = √(1/κ² − L1²) + sign(κ) · offset the drive axle's radius (offset: the tracked point's
     distance left of the steer axle's midpoint)."""
     x, y, theta, kappa = (np.asarray(a, dtype=float) for a in manoeuvre.path())
     offset = manoeuvre.tracked_side * 0.5 * params.track11
@@ -204,8 +202,8 @@ def driver_row(params, manoeuvre) -> np.ndarray:
         radius = np.where(kappa != 0.0, 1.0 / np.abs(kappa), np.inf)
     drive_radius = np.sqrt(np.maximum(radius**2 - wheelbase**2, 0.0)) + sign * offset
     ff = np.where(kappa != 0.0, sign * np.arctan2(wheelbase, drive_radius), 0.0)
-    head = np.zeros(D_PATH)
-    head[[D_N, D_PREVIEW_TIME, D_PREVIEW_MIN, D_KP, D_KI, D_OFFSET, D_MAX_STEER]] = (
-        x.size, manoeuvre.preview_time, manoeuvre.preview_min, manoeuvre.kp, manoeuvre.ki, offset,
+    driver = np.zeros(D_MAX_STEER + 1 - D_PREVIEW_TIME)
+    driver[np.array([D_PREVIEW_TIME, D_PREVIEW_MIN, D_KP, D_KI, D_OFFSET, D_MAX_STEER]) - D_PREVIEW_TIME] = (
+        manoeuvre.preview_time, manoeuvre.preview_min, manoeuvre.kp, manoeuvre.ki, offset,
         manoeuvre.max_steer)
-    return np.concatenate([head, x + params.l11, y + offset, theta, ff])
+    return np.ascontiguousarray(np.stack([x + params.l11, y + offset, theta, ff])), driver
