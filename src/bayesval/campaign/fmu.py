@@ -36,6 +36,7 @@ import numpy as np
 import xarray as xr
 
 from bayesval.campaign.config import Study
+from bayesval.errors import ParameterError
 from bayesval.manoeuvres import Manoeuvre
 from bayesval.vehicles.outputs import OPTIONAL_VARIABLES, VARIABLES, make_dataset
 
@@ -269,6 +270,13 @@ class FmuReference:
         sub = 1 if s.step is None else round(dt / s.step)
         h = dt / sub
         tc = np.linspace(0.0, t[-1], sub * (t.size - 1) + 1)   # communication points
+        if manoeuvre.closed_loop:
+            # the FMU is steered from outside, step by step from a table: no driver closes its loop
+            raise ParameterError("manoeuvre", manoeuvre.name,
+                                 "is closed-loop (a driver steers the reference along a path) and an FMU "
+                                 "reference takes its steer as an input: run it with the built-in "
+                                 "reference, or give the FMU's own closed-loop runs as a recorded "
+                                 "reference with a steer channel", str(s.path))
         feed = {"steer": np.asarray(manoeuvre.steer(tc), float),
                 "vx_target": np.full(tc.size, float(manoeuvre.speed))}
         inputs = [s.inputs[k] for k in s.inputs]

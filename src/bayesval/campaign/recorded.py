@@ -385,6 +385,10 @@ class RecordedRuns:
                 reasons[i] = (f"recorded run {path.name}: channel {self.channels[bad[0]].name!r} "
                               f"({bad[0]}) is not finite at t = {at:.4g} s")
         if "steer" not in data:
+            if manoeuvre.closed_loop:   # the steer exists only as what the run's driver did
+                raise ParameterError("reference.channels.steer", None, f"manoeuvre {manoeuvre.name!r} is "
+                                     "closed-loop: the abstract model takes the steer each recorded run's "
+                                     "driver applied, so the runs need a steer channel")
             data["steer"] = np.broadcast_to(manoeuvre.steer(grid), (runs.size, grid.size)).copy()
         ds = make_dataset(grid, data, model="recorded", failed=failed, failure_reason=reasons,
                           attrs={"manoeuvre": manoeuvre.name, "dt": float(dt)})

@@ -87,7 +87,8 @@ def simulate_abstract_cli(payload: float, manoeuvre: Manoeuvre, dt: float, overr
                 raise ParameterError(v, reference_run.attrs.get("source", "reference run"),
                                      "the reference run lacks this column (needed by --inputs-from)",
                                      reference_run.attrs.get("source"))
-        return simulate_abstract(params, manoeuvre, dt=dt, inputs=DriveInputs.from_run(reference_run))
+        inputs = DriveInputs.from_run(reference_run, closed_loop=manoeuvre.closed_loop)
+        return simulate_abstract(params, manoeuvre, dt=dt, inputs=inputs)
     per_sample = None
     if payload > 0:
         from bayesval.vehicles.reference_params import ReferenceParams
