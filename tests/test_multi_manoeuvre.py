@@ -35,9 +35,14 @@ def test_suite_study_names_metrics_by_manoeuvre():
     study = packaged_study("iso_pbs_suite.toml")
     assert study.metric_keys == ("single-sine/peak_lat_acc_tractor", "single-sine/rearward_amplification",
                                  "single-sine/rearward_amplification_yaw_rate",
-                                 "steady-circle/understeer_gradient_tractor", "pulse-steer/yaw_damping_ratio")
+                                 "steady-circle/understeer_gradient_tractor", "pulse-steer/yaw_damping_ratio",
+                                 "lane-change/high_speed_transient_offtracking",
+                                 "constant-steer/high_speed_steady_offtracking",
+                                 "pbs-low-speed-turn/peak_low_speed_offtracking")
     assert study.epsilon["steady-circle/understeer_gradient_tractor"] == 0.10
-    assert [p for p, _, _ in study.manoeuvre_runs] == ["single-sine/", "steady-circle/", "pulse-steer/"]
+    assert [p for p, _, _ in study.manoeuvre_runs] == ["single-sine/", "steady-circle/", "pulse-steer/",
+                                                       "lane-change/", "constant-steer/",
+                                                       "pbs-low-speed-turn/"]
 
 
 def test_multi_manoeuvre_results_equal_each_manoeuvre_run_alone():
