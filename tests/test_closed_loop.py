@@ -147,7 +147,8 @@ def test_closed_loop_manoeuvres_of_the_suite_give_finite_differences():
     study = packaged_study("iso_pbs_suite.toml").with_samples(3)
     results = run_chunk(study, 0, 3).results
     for key in ("lane-change/high_speed_transient_offtracking",
-                "constant-steer/high_speed_steady_offtracking", "pbs-low-speed-turn/peak_low_speed_offtracking"):
+                "constant-steer/high_speed_steady_offtracking",
+                "pbs-low-speed-turn/peak_low_speed_offtracking"):
         d = results["d"].sel(metric=key).values
         assert np.all(np.isfinite(d)), key
         assert np.all(np.isfinite(results["x_I"].sel(metric=key).values)), key
