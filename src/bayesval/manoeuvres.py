@@ -397,7 +397,8 @@ class PathFollowing(Manoeuvre):
 
     def steer(self, t: np.ndarray) -> np.ndarray:
         raise ParameterError("steer", None, "a closed-loop manoeuvre has no steer input in advance: the "
-                             "driver sets it during the reference run; read the run's 'steer'", self.name)
+                             "driver sets it during the reference run; drive the abstract model with "
+                             "that run's inputs (DriveInputs.from_run, or --inputs-from)", self.name)
 
     def centreline(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """x, y [m], tangent angle [rad] and curvature [1/m] of the path at arc lengths ``s`` [m]
