@@ -152,3 +152,30 @@ def test_closed_loop_manoeuvres_of_the_suite_give_finite_differences():
         d = results["d"].sel(metric=key).values
         assert np.all(np.isfinite(d)), key
         assert np.all(np.isfinite(results["x_I"].sel(metric=key).values)), key
+
+
+def test_recorded_reference_of_a_closed_loop_manoeuvre_needs_its_steer_channel(tmp_path):
+    import importlib.resources
+
+    from bayesval.campaign import loads_study
+    from bayesval.campaign.plugins import make_reference
+    from bayesval.campaign.recorded_export import TRUCKSIM_STYLE, channels_toml, export_runs
+
+    man = make_manoeuvre("lane-change", duration=4.0)
+    values = {"payload_fraction": np.array([0.2, 0.7])}
+    run = ReferenceModel().simulate(values, man)
+    export_runs(run, values, tmp_path / "runs", formats=("csv",))
+    base = importlib.resources.files("bayesval").joinpath("studies", "thesis_90deg_turn.toml").read_text()
+    builtin = '[reference]\nmodel = "builtin"\n\n[reference.params]\n'
+    assert builtin in base
+
+    def load(channels):
+        ref = '[reference]\nmodel = "recorded"\nindex = "runs/index.csv"\n' + channels_toml(channels)
+        study = loads_study(base.replace(builtin, ref).replace("samples = 1000", "samples = 2"),
+                            base_dir=tmp_path)
+        return make_reference(study).load(np.arange(2), man, 0.01)
+
+    np.testing.assert_allclose(load(TRUCKSIM_STYLE)["steer"].values, run["steer"].values, rtol=1e-12)
+    with pytest.raises(ParameterError) as err:
+        load({k: v for k, v in TRUCKSIM_STYLE.items() if k != "steer"})
+    assert err.value.field == "reference.channels.steer"
