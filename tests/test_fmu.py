@@ -188,3 +188,15 @@ def test_example_fmu_study_loads_and_needs_only_model_and_path(reference_fmu):
     spelled = fmu_setup(load_study(copy))
     minimal = fmu_setup(_fmu_study(reference_fmu.parent, MINIMAL))
     assert spelled == minimal
+
+
+def test_closed_loop_manoeuvre_with_an_fmu_reference_is_an_error_naming_the_manoeuvre(reference_fmu):
+    """The FMU takes its steer as an input: no driver closes the loop of a path-following manoeuvre."""
+    from bayesval.campaign.plugins import make_reference
+    from bayesval.errors import ParameterError
+    from bayesval.manoeuvres import make_manoeuvre
+
+    ref = make_reference(_fmu_study(reference_fmu.parent, MINIMAL))
+    with pytest.raises(ParameterError) as err:
+        ref.simulate({"payload_fraction": np.array([0.5])}, make_manoeuvre("lane-change"), 0.01)
+    assert err.value.field == "manoeuvre" and err.value.value == "lane-change"
