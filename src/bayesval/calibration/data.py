@@ -136,8 +136,9 @@ def run_reference(study: Study, design: Design) -> CalibrationData:
                 raise study.error(("reference", "model"), study.spec.reference.model,
                                   f"its runs lack {v!r}, needed to drive the abstract model")
         t = run["time"].values
-        steer = cm.manoeuvre.steer(t)
-        moving = np.flatnonzero(np.abs(steer) > 0)
+        # a closed-loop manoeuvre's steer is what the reference's driver applied, per sample
+        steer = run["steer"].values if cm.manoeuvre.closed_loop else cm.manoeuvre.steer(t)
+        moving = np.flatnonzero(np.any(np.abs(np.atleast_2d(steer)) > 0, axis=0))
         if moving.size == 0:
             raise study.error(("calibration", "manoeuvres", k), cm.label, "never steers: nothing to compare")
         step = max(1, int(round(design.interval / dt)))
@@ -146,7 +147,7 @@ def run_reference(study: Study, design: Design) -> CalibrationData:
         if not np.isfinite(series[:, :, index]).all():
             raise study.error(("calibration", "manoeuvres", k), cm.label,
                               "the reference's compared series are not finite")
-        inputs = DriveInputs.from_run(run)
+        inputs = DriveInputs.from_run(run, closed_loop=cm.manoeuvre.closed_loop)
         try:
             staged = stage_inputs(inputs, cm.manoeuvre, dt)
         except ParameterError as exc:
