@@ -184,7 +184,11 @@ class ReferenceModel:
     # ---------------------------------------------------------------------------- for solve_ivp
     def rhs_callable(self, sample: dict[str, float], manoeuvre: Manoeuvre):
         """Per-sample right-hand side ``f(t, x)`` and initial state, the same compiled physics as
-        :meth:`simulate` (for adaptive reference integrations, e.g. ``scipy.integrate.solve_ivp``)."""
+        :meth:`simulate` (for adaptive reference integrations, e.g. ``scipy.integrate.solve_ivp``);
+        open-loop manoeuvres only (a closed-loop run's driver is part of :meth:`simulate`'s kernel)."""
+        if manoeuvre.closed_loop:
+            raise ParameterError("manoeuvre", manoeuvre.name, "is closed-loop: its steer comes from the "
+                                 "driver inside simulate(); rhs_callable takes an open-loop steer input")
         P, per_sample = self.sample_parameters({k: np.atleast_1d(v) for k, v in sample.items()},
                                                float(manoeuvre.speed))
         row = np.ascontiguousarray(P[0])
