@@ -27,7 +27,11 @@ transfer ΔFz = (k phi + c phi' + Fy h_rc)/track per axle, rolling resistance on
 aerodynamic drag, and a P speed controller: drive force K · m_total · (v_ref − u1) on the drive axle.
 
 Integration: the shared fixed-step classical RK4 (:func:`bayesval.vehicles.integration.make_rk4`),
-compiled with numba and parallel over samples (``prange``).
+compiled with numba and parallel over samples (``prange``). A closed-loop manoeuvre
+(:class:`bayesval.manoeuvres.PathFollowing`) runs a second RK4 loop,
+:func:`~bayesval.vehicles.reference.kernel.simulate_closed_loop_nb`, in which a path-following driver
+(:func:`~bayesval.vehicles.reference.kernel.driver_nb`) sets δ from the state at every stage, its
+integral part one more state; open-loop runs keep their own loop.
 
 Modules: :mod:`~bayesval.vehicles.reference.layout` (indices of the state, the per-sample parameter
 row and the outputs), :mod:`~bayesval.vehicles.reference.kernel` (compiled right-hand side and batch
@@ -36,7 +40,7 @@ integration), :mod:`~bayesval.vehicles.reference.packing` (parameter rows from
 :mod:`~bayesval.vehicles.reference.model` (:class:`ReferenceModel`).
 """
 
-from bayesval.vehicles.reference.kernel import rhs_nb, rhs_work_nb, simulate_batch_nb
+from bayesval.vehicles.reference.kernel import rhs_nb, rhs_work_nb, simulate_batch_nb, simulate_closed_loop_nb
 from bayesval.vehicles.reference.layout import (
     FAIL_REASONS,
     IDPH1,
@@ -62,5 +66,5 @@ from bayesval.vehicles.reference.model import ReferenceModel
 __all__ = [
     "FAIL_REASONS", "IDPH1", "IDPH2", "IPH1", "IPH2", "IPSI", "IR1", "IR2", "ISLIP", "ITH", "IU1", "IV1",
     "IX", "IY", "N_OUT", "N_STATE", "NP", "TIME_VARS", "ReferenceModel", "rhs_nb", "rhs_work_nb",
-    "simulate_batch_nb",
+    "simulate_batch_nb", "simulate_closed_loop_nb",
 ]
