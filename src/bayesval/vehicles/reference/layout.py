@@ -51,3 +51,12 @@ ROLLED_OVER = 2  # failure code: |roll angle| beyond roll_limit
 FAIL_REASONS = {NONFINITE: "non-finite state (integration diverged)",
                 ROLLED_OVER: "rolled over: |roll angle| exceeded roll_limit"}
 
+
+# closed-loop (path-following) runs: the integral part of the driver's steer [rad] is one more state
+# after the vehicle's
+I_STEER = N_STATE
+N_STATE_CL = N_STATE + 1
+# the driver's parameters, after the geometry (l11, lc12, lc21, l23) in the ``geo`` argument of
+# :func:`bayesval.vehicles.reference.kernel.simulate_closed_loop_nb`; its ``path`` argument (4, n) holds
+# the target polyline's x, y [m], tangent angle [rad] and feed-forward steer [rad] at its n vertices
+D_PREVIEW_TIME, D_PREVIEW_MIN, D_KP, D_KI, D_OFFSET, D_MAX_STEER = range(4, 10)
