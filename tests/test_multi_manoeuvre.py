@@ -122,10 +122,11 @@ def test_each_manoeuvre_gets_its_own_final_decision_and_a_row_of_the_table():
         r.included = included
         return r
 
-    metrics = {"sine/rwa": record("sine/rwa", "valid", "valid"),
+    metrics = {"sine/rwa": record("sine/rwa", "valid", "valid"),  # labelled below: its symbol heads
                "sine/peak": record("sine/peak", "valid", "inconclusive"),
                "pulse/zeta": record("pulse/zeta", "invalid", "invalid"),
                "pulse/rwa": record("pulse/rwa", "invalid", "invalid", included=False)}
+    metrics["sine/rwa"].label = "sine: RWA_ay rearward amplification"
     case = TestCaseRecord("TC1", "", {}, metrics)
     decide_test_case(case)
     assert case.manoeuvres == {"sine": ["sine/rwa", "sine/peak"], "pulse": ["pulse/zeta", "pulse/rwa"]}
@@ -133,7 +134,7 @@ def test_each_manoeuvre_gets_its_own_final_decision_and_a_row_of_the_table():
         "sine": {"parameter_estimation": "accepted", "model_comparison": "inconclusive"},
         "pulse": {"parameter_estimation": "rejected", "model_comparison": "rejected"}}
     table = manoeuvre_table(case)
-    assert table.columns == ["Manoeuvre", "rwa", "peak", "zeta", "Manoeuvre decision"]
+    assert table.columns == ["Manoeuvre", "RWA_ay", "peak", "zeta", "Manoeuvre decision"]
     assert table.rows[0] == ["sine", "valid", "valid / inconclusive", "", "accepted / inconclusive"]
     assert table.rows[1] == ["pulse", "excluded (invalid)", "", "invalid", "rejected"]
     single = TestCaseRecord("TC1", "", {}, {"rwa": record("rwa", "valid", "valid")})

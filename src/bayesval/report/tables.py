@@ -396,6 +396,12 @@ def manoeuvre_table(case: TestCaseRecord) -> Table:
     included metrics; empty for a single-manoeuvre study."""
     groups = case.manoeuvres
     names = list(dict.fromkeys(key.rpartition("/")[2] for keys in groups.values() for key in keys))
+    symbols = {}     # a metric's symbol (the first word of its label, e.g. "RWA_ay"), else its key
+    for keys in groups.values():
+        for key in keys:
+            name = key.rpartition("/")[2]
+            label = case.metrics[key].label.partition(": ")[2]
+            symbols.setdefault(name, label.split(" ")[0] if " " in label else name)
     rows = []
     for manoeuvre, keys in groups.items():
         cells = dict.fromkeys(names, "")
@@ -408,7 +414,8 @@ def manoeuvre_table(case: TestCaseRecord) -> Table:
             cells[key.rpartition("/")[2]] = (word if m.included else f"excluded ({word})") + share
         rows.append([manoeuvre, *cells.values(), _both(case.manoeuvre_decision[manoeuvre])])
     return Table(f"{case.name}: decisions by manoeuvre and metric (parameter estimation / model "
-                 "comparison where they differ)", ["Manoeuvre", *names, "Manoeuvre decision"], rows)
+                 "comparison where they differ)", ["Manoeuvre", *(symbols[n] for n in names),
+                                                    "Manoeuvre decision"], rows)
 
 
 def run_tables(result: StudyResult) -> list[Table]:
