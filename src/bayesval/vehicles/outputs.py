@@ -37,8 +37,9 @@ VARIABLES: dict[str, tuple[str, str]] = {
 AXLE_GROUPS = ("steer", "drive", "tridem")
 
 #: name -> (units, long name) of time series a model may add (the reference's lateral speed, roll and
-#: load transfer); a run CSV carries those its run has
+#: load transfer; both models' steer-axle lateral force); a run CSV carries those its run has
 OPTIONAL_VARIABLES: dict[str, tuple[str, str]] = {
+    "fy_11": ("N", "steer-axle lateral force (sum of its wheels, wheel frame, positive to the left)"),
     "vy1": ("m/s", "tractor lateral speed at O1 (tractor frame)"),
     "roll1": ("rad", "tractor sprung-mass roll angle (positive: leaning right)"),
     "roll2": ("rad", "semitrailer sprung-mass roll angle (positive: leaning right)"),

@@ -93,7 +93,7 @@ STATE_NAMES: tuple[str, ...] = ("X1", "Y1", "psi1", "vy1", "r1", "phi", "r2")
 _N_STATE = 7
 # kernel output rows
 _OUT = ("yaw_rate1", "yaw_rate2", "ay1", "ay2", "articulation",
-        "x_front_axle", "y_front_axle", "x_rear_axle", "y_rear_axle")
+        "x_front_axle", "y_front_axle", "x_rear_axle", "y_rear_axle", "fy_11")
 #: the output series of :class:`KernelRun`, in its order (variables of :mod:`bayesval.vehicles.outputs`).
 OUTPUTS: tuple[str, ...] = _OUT
 JACKKNIFE = 2  # failure code: articulation beyond 90 deg
@@ -251,7 +251,13 @@ def _stage_rhs(y, j, dy, aux, p, steer, cos_steer, vx, dvx, fz, ma, fzs, out, i)
 
 @njit(cache=True, error_model="numpy")
 def _observe(k, y, aux, p, steer, cos_steer, vx, dvx, fz, ma, fzs, out, i):
+    """Outputs at grid point ``k`` (stage-grid index 2k); the steer-axle force in the wheel frame is
+    F_y,11 = −Ccy11 · F_z,11 · s_y,11 with s_y,11 = (vy1 + l11 r1)/vx1 − δ (Eqs. 3.12, 3.14)."""
     _write_outputs(out, i, k, y, aux[0], aux[1], p)
+    j = 2 * k
+    jv = min(j, vx.shape[0] - 1)
+    jz = min(j, fz.shape[1] - 1)
+    out[9, i, k] = -p[11] * fz[0, jz] * ((y[3] + p[4] * y[4]) / vx[jv] - steer[j])
 
 
 @njit(cache=True, error_model="numpy")
@@ -280,7 +286,7 @@ def _integrate(params, steer, cos_steer, vx, dvx, fz, madd, h, out, fail_code, f
     params (n|1, 18) from :func:`kernel_params`; steer, cos_steer (M,): δ and cos δ on the stage grid
     (M = 2N + 1);
     vx, dvx (n|1, M|1); fz (n|1, 5, M|1) (one column: constant in time); madd (n|1, 2);
-    out (9, n, N + 1) is filled; fail_code/fail_step (n,) receive the failure flags.
+    out (10, n, N + 1) is filled; fail_code/fail_step (n,) receive the failure flags.
     """
     n = out.shape[1]
     for i in prange(n):

@@ -58,6 +58,7 @@ from bayesval.vehicles.reference.layout import (
     N_AUX,
     NA,
     NU,
+    OUT_FY11,
     ROLLED_OVER,
     U_C,
     U_CSUM,
@@ -422,6 +423,7 @@ def _observe(k, x, aux, p, steer, vref, tp, flags, work, out, i, geo, events):
     """Outputs at grid point ``k`` (``aux`` and ``work`` hold the right-hand side at this state), and
     the first grid points at which a wheel lifts and at which every tyre of a unit is saturated."""
     _write(out, i, k, x, steer[2 * k], aux, p, geo)
+    out[OUT_FY11, i, k] = work[W_FY] + work[W_FY + 1]   # steer axle, wheel frame (before the rotation by δ)
     if aux[AUX_LIFT] > 0.0 and events[i, EV_WHEEL_LIFT] < 0:
         events[i, EV_WHEEL_LIFT] = k
     if flags[1] == 0:   # linear tyres never saturate

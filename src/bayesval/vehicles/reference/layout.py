@@ -36,9 +36,12 @@ TIME_VARS: dict[str, tuple[str, str]] = {
     "y_front_axle": ("m", "tractor front-axle midpoint, ground y"),
     "x_rear_axle": ("m", "rearmost semitrailer-axle midpoint, ground x"),
     "y_rear_axle": ("m", "rearmost semitrailer-axle midpoint, ground y"),
-    **{k: OPTIONAL_VARIABLES[k] for k in ("vy1", "roll1", "roll2", "ltr_steer", "ltr_drive", "ltr_tridem")},
+    **{k: OPTIONAL_VARIABLES[k] for k in ("vy1", "roll1", "roll2", "ltr_steer", "ltr_drive", "ltr_tridem",
+                                          "fy_11")},
 }
 N_OUT = len(TIME_VARS)
+#: row of the steer-axle lateral force (wheel frame, sum of its two wheels) in the outputs
+OUT_FY11 = list(TIME_VARS).index("fy_11")
 #: what the right-hand side derives at a state (its ``aux`` argument), in this order: lateral
 #: accelerations [m/s^2], Σ(Fz_right − Fz_left) per axle group [N], a wheel lifted (1) or not (0)
 AUX_AY1, AUX_AY2, AUX_LTR_STEER, AUX_LTR_DRIVE, AUX_LTR_TRIDEM, AUX_LIFT = range(6)
