@@ -37,6 +37,31 @@ reached) they are NaN.
 - ``understeer_gradient_tractor`` [rad/(m/s²)]: d(δ − L1/R)/d a_y1 (ISO 14792 / ISO 4138), the
   least-squares slope over a_y1 in the manoeuvre's [ay_min, ay_max] with R = vx1/ψ̇1 and
   L1 the manoeuvre's ``wheelbase`` (:class:`bayesval.manoeuvres.SteadyCircle`).
+
+PBS low-speed metrics (:data:`PBS_KEYS`; Australian NTC Performance-Based Standards, "The Standards
+and Vehicle Assessment Rules": low-speed swept path, frontal swing, tail swing and steer-tyre friction
+demand, measured in the 90° low-speed turn; they are defined on any run). They trace the points of a
+:class:`~bayesval.vehicles.outline.BodyOutline` (the ``outline`` argument of :func:`compute_metrics`,
+a study's ``[outline]``), placed from the outputs every run has (the headings ψ1 = ∫ψ̇1 dt,
+ψ2 = ψ1 − φ and the axle midpoints, :func:`bayesval.vehicles.outline.outline_paths`); "outer" is the
+side away from the turn (the sign of ψ1 where |ψ1| is largest). A path is a polyline through its grid
+points, extended backwards along the initial tractor axis (the vehicle drove straight before t = 0).
+- ``swept_path_width`` [m]: the largest distance of the semitrailer's inner side (every point from its
+  rear end to the king pin, at every time) from the path of the tractor's front outer corner, the
+  outermost point of the combination in a low-speed turn. In a steady turn about O this is
+  R_corner − (R_r − w2/2): the corner's radius less that of the inner side at the semitrailer's
+  axle (the point of the side nearest O); while driving straight it is (w1 + w2)/2.
+- ``frontal_swing`` [m]: the largest distance of the tractor's front outer corner from the path of the
+  steer axle's outer wheel (the wheel's path also extended past its end along the final tractor
+  axis); straight running gives (w1 − steer_track)/2, a steady turn R_corner − R_wheel.
+- ``tail_swing`` [m]: max(0, largest displacement of the semitrailer's rear outer corner outward of
+  the line of its initial straight path, the line through its position at t = 0 along the initial
+  semitrailer axis); about a fixed centre at distance R_w of the outer side that is
+  √(R_w² + r²) − R_w for the rear overhang r, 0 without one.
+- ``steer_tyre_friction_demand`` [-]: max_t |F_y,11| / F_z,11, the steer axle's lateral force (sum of
+  its wheels, wheel frame; run variable ``fy_11``) over its normal load ``fz_11``: the friction the
+  steer tyres demand at low speed, their longitudinal force neglected (PBS compares it with 80 % of
+  the tyre-road peak friction). NaN where a run has no ``fy_11`` (:data:`REQUIRES`).
 """
 
 from __future__ import annotations
@@ -48,6 +73,7 @@ import xarray as xr
 from numba import njit, prange
 
 from bayesval.manoeuvres import Manoeuvre
+from bayesval.vehicles.outline import BodyOutline, OutlinePaths, outline_paths
 
 #: the eight metrics of the thesis, in the order of Table 5.4.
 METRIC_KEYS: tuple[str, ...] = (
@@ -66,9 +92,20 @@ SETTLING_BAND = 0.02
 EXTRA_KEYS: tuple[str, ...] = tuple(f"{kind}_{sig}" for kind in ("peak_time", "overshoot", "settling_time")
                                     for sig in SIGNALS)
 
+#: the PBS low-speed metrics (module docstring)
+PBS_KEYS: tuple[str, ...] = ("swept_path_width", "frontal_swing", "tail_swing", "steer_tyre_friction_demand")
+
 #: metrics of the standard heavy-vehicle manoeuvres (module docstring)
 STANDARD_KEYS: tuple[str, ...] = ("rearward_amplification_yaw_rate", "yaw_damping_ratio",
-                                  "understeer_gradient_tractor")
+                                  "understeer_gradient_tractor", *PBS_KEYS)
+
+#: metric key -> the optional run variables (:data:`bayesval.vehicles.outputs.OPTIONAL_VARIABLES`) it
+#: needs; without them the metric is NaN, and a study asking for it of a reference whose runs lack
+#: them is an error (:func:`missing_variables`)
+REQUIRES: dict[str, tuple[str, ...]] = {"steer_tyre_friction_demand": ("fy_11",)}
+
+#: the metrics that trace the body outline
+_OUTLINE_KEYS = frozenset(("swept_path_width", "frontal_swing", "tail_swing"))
 
 #: fit band [m/s²] and wheelbase L1 [m] of the understeer gradient for a manoeuvre that names none
 #: (those of :class:`bayesval.manoeuvres.SteadyCircle`)
@@ -77,6 +114,7 @@ UNDERSTEER_DEFAULTS = {"ay_min": 0.5, "ay_max": 1.5, "wheelbase": 3.70}
 UNITS: dict[str, str] = {
     "rearward_amplification_yaw_rate": "1", "yaw_damping_ratio": "1",
     "understeer_gradient_tractor": "rad/(m/s^2)",
+    "swept_path_width": "m", "frontal_swing": "m", "tail_swing": "m", "steer_tyre_friction_demand": "1",
     "peak_yaw_rate_tractor": "rad/s", "peak_yaw_rate_trailer": "rad/s",
     "peak_lat_acc_tractor": "m/s^2", "peak_lat_acc_trailer": "m/s^2", "rearward_amplification": "1",
     "rise_time_lat_acc_tractor": "s", "rise_time_lat_acc_trailer": "s", "peak_low_speed_offtracking": "m",
@@ -90,6 +128,10 @@ LABELS: dict[str, str] = {
     "rearward_amplification_yaw_rate": "RWA_ψ̇ rearward amplification of yaw rate (ISO 14791)",
     "yaw_damping_ratio": "ζ yaw damping ratio (PBS)",
     "understeer_gradient_tractor": "K_us,1 tractor understeer gradient (ISO 14792)",
+    "swept_path_width": "LSSP low-speed swept path width (PBS)",
+    "frontal_swing": "FS frontal swing of the tractor (PBS)",
+    "tail_swing": "TS tail swing of the semitrailer (PBS)",
+    "steer_tyre_friction_demand": "STFD steer-tyre friction demand (PBS)",
     "peak_yaw_rate_tractor": "M_p,ψ̇1 peak tractor yaw rate",
     "peak_yaw_rate_trailer": "M_p,ψ̇2 peak semitrailer yaw rate",
     "peak_lat_acc_tractor": "M_p,ay1 peak tractor lateral acc.",
@@ -263,8 +305,9 @@ def _max_distance_one(px, py, s, qx, qy):
     """max over the queries (qx, qy) of their distance to the polyline (px, py).
 
     Each query is first tracked locally (descending from the previous query's nearest segment), which
-    gives an upper bound of its distance; then, in decreasing order of that bound, queries get the exact
-    distance (:func:`_distance_to_path`) until no remaining bound exceeds the best exact value.
+    gives an upper bound of its distance; then, in decreasing order of that bound (one sort, so that
+    many queries of about equal distance cost no repeated search for the largest bound), queries get the
+    exact distance (:func:`_distance_to_path`) until no remaining bound exceeds the best exact value.
     """
     n_seg = px.size - 1
     nq = qx.size
@@ -290,50 +333,47 @@ def _max_distance_one(px, py, s, qx, qy):
         bound[q] = np.sqrt(dj)
         seg[q] = j
     best = 0.0
-    exact = np.zeros(nq, dtype=np.bool_)
-    while True:
-        q = np.argmax(bound)
+    for q in np.argsort(-bound):  # exact distances never exceed their bound: stop at the first bound <= best
         if bound[q] <= best:
             break
-        if exact[q]:
-            best = bound[q]
-            break
         d, _ = _distance_to_path(px, py, s, qx[q], qy[q], seg[q])
-        exact[q] = True
-        bound[q] = d
         if d > best:
             best = d
     return best
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _max_distance(xf, yf, xr, yr, out):
+def _max_distance(xf, yf, xr, yr, lead_in, lead_out, out):
+    """Per row i: the largest distance of the query points (xr, yr)[i] from the polyline (xf, yf)[i]
+    extended by a straight lead-in that ends at its first vertex, from (xf, yf)[i, 0] − lead_in[i],
+    and, where lead_out[i] is not 0, a lead-out from its last vertex to (xf, yf)[i, −1] + lead_out[i].
+    NaN where any coordinate is not finite."""
     n = xf.shape[0]
     for i in prange(n):
         ok = True
         for k in range(xf.shape[1]):
-            if not (np.isfinite(xf[i, k]) and np.isfinite(yf[i, k]) and np.isfinite(xr[i, k])
-                    and np.isfinite(yr[i, k])):
+            if not (np.isfinite(xf[i, k]) and np.isfinite(yf[i, k])):
+                ok = False
+                break
+        for k in range(xr.shape[1]):
+            if not (np.isfinite(xr[i, k]) and np.isfinite(yr[i, k])):
                 ok = False
                 break
         if not ok:
             out[i] = np.nan
             continue
-        # path: a straight lead-in behind the start along the initial vehicle axis, then the trace
-        ax = xf[i, 0] - xr[i, 0]
-        ay = yf[i, 0] - yr[i, 0]
-        length = np.sqrt(ax * ax + ay * ay)
-        m = xf.shape[1] + 1
+        n_t = xf.shape[1]
+        has_out = lead_out[i, 0] != 0.0 or lead_out[i, 1] != 0.0
+        m = n_t + 1 + (1 if has_out else 0)
         px = np.empty(m)
         py = np.empty(m)
-        if length > 0.0:
-            px[0] = xf[i, 0] - 2.0 * ax
-            py[0] = yf[i, 0] - 2.0 * ay
-        else:
-            px[0] = xf[i, 0]
-            py[0] = yf[i, 0]
-        px[1:] = xf[i]
-        py[1:] = yf[i]
+        px[0] = xf[i, 0] - lead_in[i, 0]
+        py[0] = yf[i, 0] - lead_in[i, 1]
+        px[1:n_t + 1] = xf[i]
+        py[1:n_t + 1] = yf[i]
+        if has_out:
+            px[m - 1] = xf[i, n_t - 1] + lead_out[i, 0]
+            py[m - 1] = yf[i, n_t - 1] + lead_out[i, 1]
         s = np.empty(m)
         s[0] = 0.0
         for k in range(1, m):
@@ -341,13 +381,77 @@ def _max_distance(xf, yf, xr, yr, out):
         out[i] = _max_distance_one(px, py, s, xr[i], yr[i])
 
 
+def max_path_distance(xp: np.ndarray, yp: np.ndarray, xq: np.ndarray, yq: np.ndarray,
+                      lead_in: np.ndarray, lead_out: np.ndarray | None = None) -> np.ndarray:
+    """max over the query points (xq, yq) (n, Q) of their distance [m] from the path (xp, yp) (n, N),
+    per row; the path is extended backwards by the vector ``lead_in`` (n, 2) (the vehicle drove
+    straight before t = 0) and, where ``lead_out`` (n, 2) is not 0, forwards from its end."""
+    arrs = [np.ascontiguousarray(a, dtype=float) for a in (xp, yp, xq, yq)]
+    n = arrs[0].shape[0]
+    lead_out = np.zeros((n, 2)) if lead_out is None else lead_out
+    out = np.empty(n)
+    _max_distance(*arrs, np.ascontiguousarray(lead_in, dtype=float),
+                  np.ascontiguousarray(lead_out, dtype=float), out)
+    return out
+
+
 def max_offtracking(xf: np.ndarray, yf: np.ndarray, xr: np.ndarray, yr: np.ndarray) -> np.ndarray:
     """Peak low-speed off-tracking [m] per row: max over t of the distance of the rear point (xr, yr)
-    from the polyline traced by the front point (xf, yf), lead-in included (see module docstring)."""
-    arrs = [np.ascontiguousarray(a, dtype=float) for a in (xf, yf, xr, yr)]
-    out = np.empty(arrs[0].shape[0])
-    _max_distance(*arrs, out)
-    return out
+    from the polyline traced by the front point (xf, yf), with a lead-in twice the initial distance
+    between the points long, along the initial vehicle axis (see module docstring)."""
+    xf, yf, xr, yr = (np.asarray(a, dtype=float) for a in (xf, yf, xr, yr))
+    lead = np.stack([2.0 * (xf[:, 0] - xr[:, 0]), 2.0 * (yf[:, 0] - yr[:, 0])], axis=-1)
+    return max_path_distance(xf, yf, xr, yr, lead)
+
+
+def _lead(direction: np.ndarray, xa: np.ndarray, ya: np.ndarray, xb: np.ndarray, yb: np.ndarray
+          ) -> np.ndarray:
+    """A lead vector (n, 2) along the unit ``direction`` (n, 2), twice as long as the largest distance
+    between the points (xa, ya) (n,) and (xb, yb) (n, Q) (so it reaches past every query point)."""
+    dist = np.sqrt((np.atleast_2d(xb) - xa[:, None]) ** 2 + (np.atleast_2d(yb) - ya[:, None]) ** 2)
+    return direction * (2.0 * np.max(dist, axis=-1))[:, None]
+
+
+def swept_path_width(paths: OutlinePaths) -> np.ndarray:
+    """Low-speed swept path width [m] per row: the largest distance of the semitrailer's inner side
+    (at every time and every point from its rear end to the king pin) from the path of the tractor's
+    front outer corner, the latter extended backwards along the initial tractor axis (module docstring)."""
+    n = paths.front_x.shape[0]
+    lead = _lead(paths.e1_start, paths.front_x[:, 0], paths.front_y[:, 0], paths.inner_x[:, 0],
+                 paths.inner_y[:, 0])
+    # time-major queries, the side walked forth and back in turn: consecutive ones lie close together,
+    # which keeps their local tracking short
+    qx, qy = paths.inner_x.copy(), paths.inner_y.copy()
+    qx[:, 1::2], qy[:, 1::2] = qx[:, 1::2, ::-1], qy[:, 1::2, ::-1]
+    return max_path_distance(paths.front_x, paths.front_y, qx.reshape(n, -1), qy.reshape(n, -1), lead)
+
+
+def frontal_swing(paths: OutlinePaths) -> np.ndarray:
+    """Frontal swing [m] per row: the largest distance of the tractor's front outer corner from the path
+    of the steer axle's outer wheel, that path extended along the tractor axis before t = 0 and after
+    the last time (the corner runs ahead of the wheel)."""
+    lead_in = _lead(paths.e1_start, paths.wheel_x[:, 0], paths.wheel_y[:, 0], paths.front_x[:, :1],
+                    paths.front_y[:, :1])
+    lead_out = _lead(paths.e1_end, paths.wheel_x[:, -1], paths.wheel_y[:, -1], paths.front_x[:, -1:],
+                     paths.front_y[:, -1:])
+    return max_path_distance(paths.wheel_x, paths.wheel_y, paths.front_x, paths.front_y, lead_in,
+                             np.nan_to_num(lead_out))
+
+
+def tail_swing(paths: OutlinePaths) -> np.ndarray:
+    """Tail swing [m] per row: max(0, max_t (c(t) − c(0)) · u), c the semitrailer's rear outer corner
+    and u = −side · n2(0) the outward normal of its initial straight path (module docstring)."""
+    c2, s2 = np.cos(paths.psi2[:, 0]), np.sin(paths.psi2[:, 0])
+    ux, uy = paths.side * s2, -paths.side * c2
+    out = ((paths.rear_x - paths.rear_x[:, :1]) * ux[:, None]
+           + (paths.rear_y - paths.rear_y[:, :1]) * uy[:, None])
+    return np.maximum(np.max(out, axis=-1), 0.0)
+
+
+def friction_demand(fy: np.ndarray, fz: np.ndarray) -> np.ndarray:
+    """Peak friction demand [-] per row: max_t |F_y| / F_z (NaN rows give NaN)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.max(np.abs(fy) / fz, axis=-1)
 
 
 def _extrema(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -404,13 +508,28 @@ def understeer_gradient(steer: np.ndarray, yaw_rate: np.ndarray, vx: np.ndarray,
 # the Dataset API
 
 
-def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] | None = None) -> xr.Dataset:
+def missing_variables(keys: Iterable[str], variables: Iterable[str]) -> dict[str, tuple[str, ...]]:
+    """The metrics of ``keys`` whose :data:`REQUIRES` variables are not all among ``variables``, each
+    with those it lacks (``<label>/<metric>`` keys count as their metric)."""
+    have = set(variables)
+    out = {}
+    for key in keys:
+        lacking = tuple(v for v in REQUIRES.get(key.rpartition("/")[2], ()) if v not in have)
+        if lacking:
+            out[key] = lacking
+    return out
+
+
+def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] | None = None,
+                    outline: BodyOutline | None = None) -> xr.Dataset:
     """All metrics of a run, per sample: dims (sample,), one variable per key with ``units``.
 
     ``run`` is a (sample, time) Dataset of :mod:`bayesval.vehicles.outputs`; ``manoeuvre`` supplies
     the plateau window of the final value M_f. Failed samples (``run.failed``) give NaN.
     ``keys`` restricts the result to those metric keys (unknown ones are left out), computing only
-    what they need; ``None`` gives every key of :data:`METRIC_KEYS` and :data:`EXTRA_KEYS`.
+    what they need; ``None`` gives every key of :data:`METRIC_KEYS`, :data:`EXTRA_KEYS` and
+    :data:`STANDARD_KEYS`. ``outline`` is the body the PBS metrics trace (default: :class:`BodyOutline`'s
+    defaults).
     """
     wanted = set((*METRIC_KEYS, *EXTRA_KEYS, *STANDARD_KEYS) if keys is None else keys)
     t = run["time"].values
@@ -464,6 +583,17 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] |
         values["peak_low_speed_offtracking"] = max_offtracking(
             run["x_front_axle"].values, run["y_front_axle"].values,
             run["x_rear_axle"].values, run["y_rear_axle"].values)
+    if _OUTLINE_KEYS & wanted:
+        names = ("yaw_rate1", "articulation", "x_front_axle", "y_front_axle", "x_rear_axle", "y_rear_axle")
+        paths = outline_paths(t, {k: run[k].values for k in names}, outline or BodyOutline())
+        for key, metric in (("swept_path_width", swept_path_width), ("frontal_swing", frontal_swing),
+                            ("tail_swing", tail_swing)):
+            if key in wanted:
+                values[key] = metric(paths)
+    if "steer_tyre_friction_demand" in wanted:
+        values["steer_tyre_friction_demand"] = (
+            friction_demand(run["fy_11"].values, np.broadcast_to(run["fz_11"].values, (n, t.size)))
+            if "fy_11" in run else np.full(n, np.nan))
 
     # Built in one go: adding variables one at a time re-aligns the Dataset on every assignment.
     data = {key: ("sample", np.where(failed, np.nan, values[key]).astype(float), {"units": UNITS[key]})

@@ -28,6 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from bayesval.errors import ParameterError
 from bayesval.manoeuvres import Manoeuvre, make_manoeuvre
+from bayesval.vehicles.outline import BodyOutline
 from bayesval.vehicles.params import AbstractParams
 
 #: the study shipped with the package and used when no file is given (§5.2: the 90° turn, TC1–TC3).
@@ -297,6 +298,8 @@ class StudySpec(_Strict):
     dt: float = Field(default=0.01, gt=0)
     chunk_size: int = Field(default=100, gt=0)
     vehicle: dict[str, float] = Field(default_factory=dict)
+    # the body outline the PBS low-speed metrics trace, overrides of BodyOutline (both models' runs)
+    outline: dict[str, float] = Field(default_factory=dict)
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
     abstract: AbstractSpec = Field(default_factory=AbstractSpec)
     manoeuvre: dict[str, float | str] = Field(default_factory=lambda: {"name": "ninety-degree-turn"})
@@ -354,6 +357,10 @@ class Study:
             base = AbstractParams().with_overrides(**s.vehicle)
         except ParameterError as exc:
             raise self.error(("vehicle", exc.field), exc.value, exc.reason) from None
+        try:
+            BodyOutline().with_overrides(**s.outline)
+        except ParameterError as exc:
+            raise self.error(("outline", exc.field), exc.value, exc.reason) from None
         names = set()
         for i, tc in enumerate(s.test_cases):
             if tc.name in names:
@@ -405,8 +412,23 @@ class Study:
         if s.reference.model == FMU_REFERENCE:   # the FMU's model description against the maps
             from bayesval.campaign.fmu import fmu_setup
 
-            fmu_setup(self)
+            self._check_metric_variables(set(fmu_setup(self).outputs), "the FMU has no output mapped to")
+        elif s.reference.model == RECORDED_REFERENCE:
+            self._check_metric_variables(set(s.reference.channels), "[reference.channels] maps no channel to")
         self._check_abstract()
+
+    def _check_metric_variables(self, variables: set[str], lacking: str) -> None:
+        """Every metric of the study has the optional run variables it needs
+        (:data:`bayesval.metrics.REQUIRES`) among the reference's ``variables``; ``lacking`` starts the
+        reason of the error, which names the metric."""
+        from bayesval.metrics import missing_variables
+
+        blocks = ([(("manoeuvres", i, "metrics"), m.metrics) for i, m in enumerate(self.spec.manoeuvres)]
+                  or [(("metrics",), self.spec.metrics)])
+        for path, metrics in blocks:
+            for key, needs in missing_variables(metrics, variables).items():
+                raise self.error((*path, key), key, f"needs the run variable(s) {list(needs)}, but "
+                                 f"{lacking} {needs[0]!r}")
 
     def _check_abstract(self) -> None:
         """A user abstract model is loaded and built for every test case (its keywords, the protocol);
@@ -533,6 +555,12 @@ class Study:
     def abstract_params(self) -> AbstractParams:
         """The study's abstract-model parameters (Table 5.1 defaults with ``[vehicle]`` overrides)."""
         return AbstractParams().with_overrides(source=self.source, **self.spec.vehicle)
+
+    @property
+    def outline(self) -> BodyOutline:
+        """The body outline the PBS low-speed metrics trace (:class:`BodyOutline` defaults with the
+        ``[outline]`` overrides)."""
+        return BodyOutline().with_overrides(source=self.source, **self.spec.outline)
 
     def test_case_params(self) -> dict[str, AbstractParams]:
         """Abstract-model parameters of every test case, by name: ``[vehicle]`` with the test case's

@@ -134,9 +134,12 @@ def check_study(study: Study) -> None:
 def _metrics(run: xr.Dataset, study: Study, which: str, man, metric_keys: tuple[str, ...]) -> xr.DataArray:
     """The metrics ``metric_keys`` of a run of ``man`` as a (sample, metric) DataArray (units in
     ``attrs['units']``)."""
-    from bayesval.metrics import EXTRA_KEYS, METRIC_KEYS, compute_metrics
+    from bayesval.metrics import EXTRA_KEYS, METRIC_KEYS, compute_metrics, missing_variables
 
-    m = compute_metrics(run, man, keys=metric_keys)  # only what the study uses
+    for key, needs in missing_variables(metric_keys, run.data_vars).items():
+        raise study.error(("metrics", key), key, f"needs the run variable(s) {list(needs)}, which the "
+                          f"{which} model's runs do not have")
+    m = compute_metrics(run, man, keys=metric_keys, outline=study.outline)  # only what the study uses
     missing = [k for k in metric_keys if k not in m]
     if missing:
         raise study.error(
