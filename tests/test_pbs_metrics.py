@@ -281,3 +281,28 @@ def test_the_abstract_models_steer_force_is_its_linear_tyre(abstract_turn):
     assert np.max(np.abs(got - want)) < 1e-4 * np.max(np.abs(got))
     assert np.median(np.abs(got - want)) < 1e-6 * np.max(np.abs(got))
     assert np.max(np.abs(got)) > 1e3
+
+
+def test_bayesval_metrics_lists_the_pbs_metrics_and_takes_an_outline(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from bayesval.cli import app
+    from bayesval.vehicles.csvio import write_run_csv
+
+    path = tmp_path / "run.csv"
+    write_run_csv(simulate_abstract(AbstractParams(), PBS_TURN), path, PBS_TURN)
+    runner = CliRunner()
+    res = runner.invoke(app, ["metrics", str(path), "--json", str(tmp_path / "m.json")])
+    assert res.exit_code == 0, res.output
+    values = json.loads((tmp_path / "m.json").read_text())
+    assert set(PBS_KEYS) <= set(values) and np.isfinite(values["steer_tyre_friction_demand"])
+    res = runner.invoke(app, ["metrics", str(path), "--outline", "front_overhang=2.5", "--json",
+                              str(tmp_path / "m2.json")])
+    assert res.exit_code == 0, res.output
+    longer = json.loads((tmp_path / "m2.json").read_text())
+    assert longer["frontal_swing"] > values["frontal_swing"]
+    assert longer["tail_swing"] == values["tail_swing"]
+    res = runner.invoke(app, ["metrics", str(path), "--outline", "nose=1"])
+    assert res.exit_code != 0 and "nose" in res.output and "--outline" in res.output

@@ -18,13 +18,20 @@ def metrics(
     run_csv: Annotated[Path, typer.Argument(
         metavar="RUN.csv", help="A run CSV written by `bayesval simulate`.")],
     json_out: Annotated[Path | None, json_file("Write {metric key: value} (SI units) here.")] = None,
+    outline: Annotated[list[str] | None, typer.Option(
+        "--outline", help="Body outline of the PBS metrics, NAME=VALUE [m], e.g. front_overhang=1.5 "
+                          "(repeatable; fields and defaults in docs/metrics.md).")] = None,
 ) -> None:
-    """Print the performance metrics of one run (thesis §3.3) and optionally write them as JSON."""
+    """Print the performance metrics of one run (thesis §3.3, and the standard manoeuvres' and PBS
+    low-speed metrics) and optionally write them as JSON."""
     from bayesval.metrics import UNITS, compute_metrics
     from bayesval.vehicles.csvio import read_run_csv
+    from bayesval.vehicles.outline import BodyOutline
+    from bayesval.vehicles.params import parse_assignments
 
+    body = BodyOutline().with_overrides(source="--outline", **parse_assignments(outline, "--outline"))
     run, man = read_run_csv(run_csv)
-    m = compute_metrics(run, man)
+    m = compute_metrics(run, man, outline=body)
     n = run.sizes["sample"]
     if json_out is not None:
         values = {k: (float(m[k].values[0]) if n == 1 else [float(x) for x in m[k].values])

@@ -24,7 +24,8 @@ Tyres (Eqs. 3.12–3.15), sign convention
     s_y,11 = (vy1 + l11 r1)/vx1 − δ,  s_y,12 = (vy1 − l12 r1)/vx1,  s_y,2j = (vy2 − l2j r2)/vx2,
     so a positive road-wheel angle δ gives a positive (leftward) front force and a left turn. The
     front force acts in the wheel frame and is rotated by δ into the tractor frame (Eq. 3.6); its
-    longitudinal component is carried by the (unmodelled) drive force.
+    longitudinal component is carried by the (unmodelled) drive force. The output ``fy_11`` [N] is
+    F_y,11 in the wheel frame.
 
 Load-dependent cornering coefficients (an extension of the thesis's model)
     Ccy,ij(F_z,ij) = Ccy,ij · (1 + k_ij · (F_z,ij / F_z,ij,0 − 1)) per sample, with F_z,ij the axle's
