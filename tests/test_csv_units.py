@@ -20,7 +20,7 @@ EXPECTED = {"sample": "1", "t": "s", "steer": "rad", "vx1": "m/s", "yaw_rate1": 
             "ay1": "m/s^2", "ay2": "m/s^2", "articulation": "rad", "x_front_axle": "m", "y_front_axle": "m",
             "x_rear_axle": "m", "y_rear_axle": "m", "fz_11": "N", "fz_12": "N", "fz_21": "N", "fz_22": "N",
             "fz_23": "N", "m_add1": "kg", "m_add2": "kg", "vy1": "m/s", "roll1": "rad", "roll2": "rad",
-            "ltr_steer": "1", "ltr_drive": "1", "ltr_tridem": "1"}
+            "ltr_steer": "1", "ltr_drive": "1", "ltr_tridem": "1", "fy_11": "N"}
 
 
 def invoke(*args):
@@ -96,5 +96,5 @@ def test_a_units_line_of_another_length_is_refused(tmp_path):
     write_run_csv(_run(1), path)
     text = path.read_text().replace("# units: s,", "# units: ")
     path.write_text(text)
-    with pytest.raises(ParameterError, match="gives 18 units for 19 columns"):
+    with pytest.raises(ParameterError, match="gives 19 units for 20 columns"):
         read_run_csv(path)

@@ -104,6 +104,9 @@ STANDARD_KEYS: tuple[str, ...] = ("rearward_amplification_yaw_rate", "yaw_dampin
 #: them is an error (:func:`missing_variables`)
 REQUIRES: dict[str, tuple[str, ...]] = {"steer_tyre_friction_demand": ("fy_11",)}
 
+#: samples whose swept-path queries are built at once (~60 side points × time steps each)
+_BLOCK = 16
+
 #: the metrics that trace the body outline
 _OUTLINE_KEYS = frozenset(("swept_path_width", "frontal_swing", "tail_swing"))
 
@@ -417,13 +420,18 @@ def swept_path_width(paths: OutlinePaths) -> np.ndarray:
     (at every time and every point from its rear end to the king pin) from the path of the tractor's
     front outer corner, the latter extended backwards along the initial tractor axis (module docstring)."""
     n = paths.front_x.shape[0]
-    lead = _lead(paths.e1_start, paths.front_x[:, 0], paths.front_y[:, 0], paths.inner_x[:, 0],
-                 paths.inner_y[:, 0])
-    # time-major queries, the side walked forth and back in turn: consecutive ones lie close together,
-    # which keeps their local tracking short
-    qx, qy = paths.inner_x.copy(), paths.inner_y.copy()
-    qx[:, 1::2], qy[:, 1::2] = qx[:, 1::2, ::-1], qy[:, 1::2, ::-1]
-    return max_path_distance(paths.front_x, paths.front_y, qx.reshape(n, -1), qy.reshape(n, -1), lead)
+    out = np.empty(n)
+    for start in range(0, n, _BLOCK):
+        rows = slice(start, min(start + _BLOCK, n))
+        qx, qy = paths.inner(rows)
+        lead = _lead(paths.e1_start[rows], paths.front_x[rows, 0], paths.front_y[rows, 0], qx[:, 0], qy[:, 0])
+        # time-major queries, the side walked forth and back in turn: consecutive ones lie close
+        # together, which keeps their local tracking short
+        qx[:, 1::2], qy[:, 1::2] = qx[:, 1::2, ::-1], qy[:, 1::2, ::-1]
+        k = qx.shape[0]
+        out[rows] = max_path_distance(paths.front_x[rows], paths.front_y[rows], qx.reshape(k, -1),
+                                      qy.reshape(k, -1), lead)
+    return out
 
 
 def frontal_swing(paths: OutlinePaths) -> np.ndarray:

@@ -119,9 +119,12 @@ def hitch_distance(x_front, y_front, x_rear, y_rear, psi1, psi2, min_sin: float 
 
 @dataclass(frozen=True)
 class OutlinePaths:
-    """The traced points of one batch of runs [m], (n, N) each but ``inner_x``/``inner_y`` (n, N, m):
-    the m points of the semitrailer's inner side at every grid time. ``e1_start``/``e1_end`` (n, 2):
-    the tractor's axis at the first and last time; ``side`` (n,) as :func:`turn_side`, ``psi2`` (n, N)."""
+    """The traced points of one batch of runs [m], (n, N) each: the steer axle's outer wheel, the
+    tractor's front outer corner, the semitrailer's rear outer corner, and the line of the semitrailer's
+    inner side (``inner_base_x/y``, its point abreast of the rearmost axle) with the offsets ``side_s``
+    (n, m) of its traced points along the semitrailer axis (:meth:`inner`). ``e1_start``/``e1_end``
+    (n, 2): the tractor's axis at the first and last time; ``side`` (n,) as :func:`turn_side`;
+    ``psi2`` (n, N)."""
 
     wheel_x: np.ndarray
     wheel_y: np.ndarray
@@ -129,12 +132,21 @@ class OutlinePaths:
     front_y: np.ndarray
     rear_x: np.ndarray
     rear_y: np.ndarray
-    inner_x: np.ndarray
-    inner_y: np.ndarray
+    inner_base_x: np.ndarray
+    inner_base_y: np.ndarray
+    side_s: np.ndarray
     e1_start: np.ndarray
     e1_end: np.ndarray
     side: np.ndarray
     psi2: np.ndarray
+
+    def inner(self, rows: slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
+        """The m points of the semitrailer's inner side at every time, (k, N, m) each, for ``rows``
+        (built per block of rows: a batch of long runs would need too much memory at once)."""
+        c2, s2 = np.cos(self.psi2[rows]), np.sin(self.psi2[rows])
+        s = self.side_s[rows][:, None, :]
+        return (self.inner_base_x[rows][:, :, None] + s * c2[:, :, None],
+                self.inner_base_y[rows][:, :, None] + s * s2[:, :, None])
 
 
 def outline_paths(t: np.ndarray, run_vars: dict[str, np.ndarray], outline: BodyOutline) -> OutlinePaths:
@@ -158,9 +170,8 @@ def outline_paths(t: np.ndarray, run_vars: dict[str, np.ndarray], outline: BodyO
     n_ahead = max(int(np.ceil(float(np.max(np.abs(b), initial=0.0)) / SIDE_SPACING)), 1)
     u = np.concatenate([np.linspace(-1.0, 0.0, n_back + 1)[:-1], np.linspace(0.0, 1.0, n_ahead + 1)])
     s = np.where(u[None, :] < 0, u[None, :] * r, u[None, :] * np.maximum(b, 0.0)[:, None])  # (n, m)
-    ix = (xr - side * half2 * s2)[:, :, None] + s[:, None, :] * c2[:, :, None]
-    iy = (yr + side * half2 * c2)[:, :, None] + s[:, None, :] * s2[:, :, None]
     return OutlinePaths(wheel_x=wheel_x, wheel_y=wheel_y, front_x=front_x, front_y=front_y, rear_x=rear_x,
-                        rear_y=rear_y, inner_x=ix, inner_y=iy,
+                        rear_y=rear_y, inner_base_x=xr - side * half2 * s2,
+                        inner_base_y=yr + side * half2 * c2, side_s=s,
                         e1_start=np.stack([c1[:, 0], s1[:, 0]], axis=-1),
                         e1_end=np.stack([c1[:, -1], s1[:, -1]], axis=-1), side=side[:, 0], psi2=psi2)
