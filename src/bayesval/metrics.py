@@ -50,7 +50,9 @@ points, extended backwards along the initial tractor axis (the vehicle drove str
   rear end to the king pin, at every time) from the path of the tractor's front outer corner, the
   outermost point of the combination in a low-speed turn. In a steady turn about O this is
   R_corner − (R_r − w2/2): the corner's radius less that of the inner side at the semitrailer's
-  axle (the point of the side nearest O); while driving straight it is (w1 + w2)/2.
+  axle (the point of the side nearest O); while driving straight it is (w1 + w2)/2. The side is
+  sampled at most 0.2 m apart (s = 0 at the rearmost axle included), which can miss the innermost
+  point by at most (0.1 m)²/(2ρ), 1 mm at a radius ρ = 5 m of the inner side.
 - ``frontal_swing`` [m]: the largest distance of the tractor's front outer corner from the path of the
   steer axle's outer wheel (the wheel's path also extended past its end along the final tractor
   axis); straight running gives (w1 − steer_track)/2, a steady turn R_corner − R_wheel.

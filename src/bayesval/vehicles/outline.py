@@ -33,16 +33,6 @@ from bayesval.vehicles import validation
 #: largest spacing [m] of the points along the semitrailer's inner side (the swept path's inner edge)
 SIDE_SPACING = 0.2
 
-#: name -> (units, source, description) of the :class:`BodyOutline` fields
-OUTLINE_DOCS: dict[str, tuple[str, str, str]] = {
-    "front_overhang": ("m", "EU", "tractor front overhang: bumper ahead of the front axle"),
-    "tractor_width": ("m", "EU", "tractor (cab) width"),
-    "steer_track": ("m", "F86", "steer-axle track: lateral distance of the two steer wheels' centres"),
-    "rear_overhang": ("m", "EU", "semitrailer rear overhang behind its rearmost axle"),
-    "semitrailer_width": ("m", "EU", "semitrailer body width"),
-}
-
-
 @dataclass(frozen=True)
 class BodyOutline:
     """The plan-view outline of the combination that the PBS low-speed metrics trace [m].
