@@ -65,6 +65,7 @@ from bayesval.vehicles.reference.layout import (
     N_AUX,
     NA,
     NU,
+    OUT_FY11,
     ROLLED_OVER,
     U_C,
     U_CSUM,
@@ -429,7 +430,14 @@ def _observe(k, x, aux, p, steer, vref, tp, flags, work, out, i, geo, events):
     """Outputs at grid point ``k`` (``aux`` and ``work`` hold the right-hand side at this state), and
     the first grid points at which a wheel lifts and at which every tyre of a unit is saturated."""
     _write(out, i, k, x, steer[2 * k], aux, p, geo)
+    _write_forces(out, i, k, work)
     _record_events(k, aux, p, tp, flags, work, i, events)
+
+
+@njit(cache=True, error_model="numpy")
+def _write_forces(out, i, k, work):
+    """Tyre-force outputs at grid point ``k`` (``work`` holds the right-hand side there)."""
+    out[OUT_FY11, i, k] = work[W_FY] + work[W_FY + 1]   # steer axle, wheel frame (before the rotation by δ)
 
 
 @njit(cache=True, error_model="numpy")
@@ -591,6 +599,7 @@ def _observe_cl(k, x, aux, p, path, vref, tp, flags, work, out, i, geo, events):
     """:func:`_observe` of a closed-loop run: the steer output is the driver's."""
     delta, _ = driver_nb(x, path, geo, work)
     _write(out, i, k, x, delta, aux, p, geo)
+    _write_forces(out, i, k, work)
     _record_events(k, aux, p, tp, flags, work, i, events)
 
 
