@@ -6,6 +6,8 @@ driven by its reference run); the campaign talks only to :class:`bayesval.vehicl
 - ``"builtin"`` (default): the single-track model (:func:`bayesval.vehicles.single_track.simulate_abstract`)
   with the ``[vehicle]`` parameters and each test case's ``overrides`` and ``factors``
   (:meth:`bayesval.campaign.config.Study.test_case_params`);
+- ``"fmu"``: a Functional Mock-up Unit (:func:`bayesval.campaign.fmu.make_fmu_abstract_models`) driven
+  by the reference run's inputs, the test cases' ``overrides`` and ``factors`` as FMU start values;
 - ``"package.module:Class"`` or ``"path/to/file.py:Class"`` (relative to the study file): a user class,
   loaded as a user reference is (:func:`~bayesval.campaign.plugins.load_reference_class`) and built
   once per test case as ``Class(**arguments)``: the keyword arguments of ``[abstract.params]``, with the
@@ -22,7 +24,7 @@ from dataclasses import fields
 import numpy as np
 import xarray as xr
 
-from bayesval.campaign.config import BUILTIN_ABSTRACT, Study
+from bayesval.campaign.config import BUILTIN_ABSTRACT, FMU_ABSTRACT, Study
 from bayesval.campaign.plugins import load_reference_class
 from bayesval.errors import ParameterError, SimulationError
 from bayesval.manoeuvres import Manoeuvre
@@ -121,6 +123,10 @@ def make_abstract_models(study: Study) -> dict[str, AbstractModel]:
     """The abstract model of every test case, by name, checked against :class:`AbstractModel`."""
     if is_builtin(study):
         return {name: SingleTrack(params) for name, params in study.test_case_params().items()}
+    if study.spec.abstract.model == FMU_ABSTRACT:
+        from bayesval.campaign.fmu import make_fmu_abstract_models
+
+        return make_fmu_abstract_models(study)
     cls = abstract_class(study)
     spec = study.spec.abstract.model
     models = {}

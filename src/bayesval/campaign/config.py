@@ -49,6 +49,8 @@ MEASURED_REFERENCE = "measured"
 
 #: ``[abstract] model`` of the built-in single-track model (:mod:`bayesval.campaign.abstract`).
 BUILTIN_ABSTRACT = "builtin"
+#: ``[abstract] model`` of an abstract model given as an FMU (:mod:`bayesval.campaign.fmu`).
+FMU_ABSTRACT = "fmu"
 
 #: most Monte Carlo samples of a study (the thesis uses 1000; the campaign plans all of them at once)
 MAX_SAMPLES = 10_000_000
@@ -220,12 +222,22 @@ class AbstractSpec(_Strict):
 
     model: str = BUILTIN_ABSTRACT
     params: dict[str, float | int | bool | str] = Field(default_factory=dict)
+    # model = "fmu" (docs/references.md): as [reference] of an FMU; the drive inputs are the
+    # reference run's (steer, vx1, fz_11 … fz_23 as FMU inputs; m_add1, m_add2 as FMU parameters),
+    # ``params`` are fixed start values of FMU parameters, and test cases change them
+    path: str | None = None
+    parameters: dict[str, FmuParameterSpec] = Field(default_factory=dict)
+    inputs: dict[str, FmuVariableSpec] = Field(default_factory=dict)
+    outputs: dict[str, FmuVariableSpec] = Field(default_factory=dict)
+    step: float | None = Field(default=None, gt=0)
 
     @field_validator("model")
     @classmethod
     def _shape(cls, spec: str) -> str:
-        if spec != BUILTIN_ABSTRACT and not re.fullmatch(r".+:[A-Za-z_][A-Za-z0-9_]*", spec):
-            raise ValueError(f"expected {BUILTIN_ABSTRACT!r}, 'module:Class' or 'file.py:Class'")
+        kinds = (BUILTIN_ABSTRACT, FMU_ABSTRACT)
+        if spec not in kinds and not re.fullmatch(r".+:[A-Za-z_][A-Za-z0-9_]*", spec):
+            raise ValueError(f"expected {BUILTIN_ABSTRACT!r}, {FMU_ABSTRACT!r}, 'module:Class' or "
+                             "'file.py:Class'")
         return spec
 
 
@@ -412,6 +424,11 @@ class Study:
         """A user abstract model is loaded and built for every test case (its keywords, the protocol);
         the built-in one takes no ``[abstract.params]`` (its parameters are ``[vehicle]``)."""
         spec = self.spec.abstract
+        if spec.model != FMU_ABSTRACT:
+            for key in ("path", "parameters", "inputs", "outputs", "step"):
+                if key in spec.model_fields_set:
+                    raise self.error(("abstract", key), getattr(spec, key),
+                                     f"only for model = {FMU_ABSTRACT!r} (an abstract model given as an FMU)")
         if spec.model == BUILTIN_ABSTRACT:
             if spec.params:
                 key = next(iter(spec.params))
@@ -612,6 +629,10 @@ class Study:
             from bayesval.campaign.fmu import fmu_digest
 
             payload += fmu_digest(self)
+        if self.spec.abstract.model == FMU_ABSTRACT:
+            from bayesval.campaign.fmu import ABSTRACT, fmu_digest
+
+            payload += fmu_digest(self, ABSTRACT)
         index = getattr(self, "recorded_index", None)
         if index is not None:  # the recorded runs are data the numbers come from
             payload += index.digest()
@@ -633,6 +654,12 @@ class Study:
     def test_case_changes(self) -> dict[str, dict[str, float]]:
         """What each test case sets, by name: its ``factors`` as the values they give, and its
         ``overrides`` (for a user abstract model, of its keyword arguments)."""
+        if self.spec.abstract.model == FMU_ABSTRACT:
+            from bayesval.campaign.fmu import test_case_starts
+
+            starts = test_case_starts(self)
+            return {tc.name: {k: starts[tc.name][k] for k in (*tc.factors, *tc.overrides)}
+                    for tc in self.spec.test_cases}
         if self.spec.abstract.model != BUILTIN_ABSTRACT:
             from bayesval.campaign.abstract import test_case_arguments
 

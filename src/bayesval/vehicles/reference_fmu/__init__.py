@@ -1,35 +1,28 @@
-"""The open reference model exported as an FMI 2.0 co-simulation FMU (pythonfmu).
+"""The open reference model exported as a co-simulation FMU, FMI 2.0 (pythonfmu) or 3.0 (pythonfmu3).
 
-:func:`export_reference_fmu` packs :mod:`bayesval.vehicles.reference_fmu.truck_reference_slave` into
-an FMU; it runs in any FMI 2.0 importer on a machine whose Python (the interpreter pythonfmu
-embeds) has bayesval, and so numpy and numba, installed. Variables, units and the input
-reconstruction within a step are described in the slave's module docstring.
+:func:`export_reference_fmu` packs :mod:`~bayesval.vehicles.reference_fmu.truck_reference_slave` (FMI 2.0)
+or :mod:`~bayesval.vehicles.reference_fmu.truck_reference_slave3` (FMI 3.0) into an FMU; it runs in any
+importer of that version on a machine whose Python (the interpreter pythonfmu embeds) has bayesval,
+and so numpy and numba, installed. Variables, units and the input reconstruction within a step are
+described in :mod:`bayesval.vehicles.reference_fmu.slave`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import logging
 from pathlib import Path
 
-from bayesval.errors import ParameterError
+from bayesval.vehicles.fmu_export import build_fmu
 
-SLAVE = Path(__file__).resolve().parent / "truck_reference_slave.py"
+HERE = Path(__file__).resolve().parent
+#: the slave script per FMI major version
+SLAVES = {2: HERE / "truck_reference_slave.py", 3: HERE / "truck_reference_slave3.py"}
+SLAVE = SLAVES[2]
 
 #: model identifier of the exported FMU (its binaries and the FMI function prefix)
 MODEL_IDENTIFIER = "TruckReference"
 
 
-def export_reference_fmu(out: str | Path) -> Path:
-    """Build the reference-model FMU at ``out`` (a ``.fmu`` file; its folder is created); returns it."""
-    from pythonfmu import FmuBuilder
-
-    out = Path(out)
-    if out.suffix.lower() != ".fmu":
-        raise ParameterError("--out", str(out), "the FMU file name must end in .fmu", "export-fmu")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    # pythonfmu logs every file it packs
-    with contextlib.redirect_stdout(io.StringIO()):
-        logging.getLogger("pythonfmu").setLevel(logging.WARNING)
-        return Path(FmuBuilder.build_FMU(SLAVE, dest=out, needsExecutionTool="true"))
+def export_reference_fmu(out: str | Path, fmi_version: int = 2) -> Path:
+    """Build the reference-model FMU (FMI ``fmi_version``.0) at ``out`` (a ``.fmu`` file; its folder
+    is created); returns it."""
+    return build_fmu(SLAVES, out, fmi_version)
