@@ -1,4 +1,5 @@
-"""`bayesval export-fmu`: the open reference model as an FMI 2.0 co-simulation FMU."""
+"""`bayesval export-fmu`: the open reference model or the built-in abstract model as a co-simulation
+FMU, FMI 2.0 or 3.0."""
 
 from __future__ import annotations
 
@@ -11,23 +12,35 @@ from bayesval.cli._app import command, stdout_console
 from bayesval.cli.options import out_file
 from bayesval.errors import ParameterError
 
-EXPORTABLE = ("reference",)
+EXPORTABLE = ("reference", "abstract")
+FMI_VERSIONS = (2, 3)
 
 
 @command("export-fmu")
 def export_fmu(
     out: Annotated[Path, out_file("Output FMU file (.fmu).")],
-    model: Annotated[str, typer.Option("--model", help="Model to export: reference.")] = "reference",
+    model: Annotated[str, typer.Option("--model",
+                                       help="Model to export: reference or abstract.")] = "reference",
+    fmi_version: Annotated[int, typer.Option("--fmi-version",
+                                             help="FMI version: 2 (pythonfmu) or 3 (pythonfmu3).")] = 2,
 ) -> None:
-    """Export the open reference model as an FMI 2.0 co-simulation FMU (pythonfmu).
+    """Export a model as a co-simulation FMU (FMI 2.0 with pythonfmu, 3.0 with pythonfmu3).
 
-    Parameter payload_fraction and the reference parameters; inputs steer [rad] and vx_target [m/s];
-    outputs the time series of `bayesval simulate --model reference` and m_add1, m_add2 [kg], SI units.
-    The FMU needs a Python with bayesval installed."""
+    reference: the open reference model; parameter payload_fraction and the reference parameters,
+    inputs steer [rad] and vx_target [m/s], outputs the time series of `bayesval simulate --model
+    reference` and m_add1, m_add2 [kg]. abstract: the single-track model; parameters those of Table 5.1
+    (Ccy11, m1, ...) and m_add1, m_add2 [kg], inputs steer [rad], vx1 [m/s] and fz_11 ... fz_23 [N],
+    outputs its time series. SI units. The FMU needs a Python with bayesval installed."""
     if model not in EXPORTABLE:
         raise ParameterError("--model", model, f"choose one of {list(EXPORTABLE)}", "command line")
-    from bayesval.vehicles.reference_fmu import export_reference_fmu
+    if fmi_version not in FMI_VERSIONS:
+        raise ParameterError("--fmi-version", fmi_version, f"choose one of {list(FMI_VERSIONS)}",
+                             "command line")
+    if model == "reference":
+        from bayesval.vehicles.reference_fmu import export_reference_fmu as export
+    else:
+        from bayesval.vehicles.single_track_fmu import export_single_track_fmu as export
 
-    path = export_reference_fmu(out)
-    stdout_console().print(f"wrote {path} (FMI 2.0 co-simulation, model {model})", markup=False,
+    path = export(out, fmi_version)
+    stdout_console().print(f"wrote {path} (FMI {fmi_version}.0 co-simulation, model {model})", markup=False,
                            highlight=False)

@@ -634,3 +634,15 @@ def make_rhs(params: AbstractParams, manoeuvre: Manoeuvre, *, fz: np.ndarray | N
         return rhs_single(np.asarray(x, dtype=float), float(manoeuvre.steer(t)), u, du, loads, p, ma)
 
     return f
+
+
+@njit(cache=True, error_model="numpy")
+def advance_single(y: np.ndarray, h: float, n_t: int, p: np.ndarray, steer: np.ndarray, vx: np.ndarray,
+                   dvx: np.ndarray, fz: np.ndarray, ma: np.ndarray, out: np.ndarray) -> tuple[int, int]:
+    """Observe the state ``y`` (updated in place) at t_0 and advance it ``n_t − 1`` RK4 steps of ``h``
+    [s], one sample (the exported FMU's step, :mod:`bayesval.vehicles.single_track_fmu`): ``steer``,
+    ``vx``, ``dvx`` (2 n_t − 1,) and ``fz`` (5, 2 n_t − 1 | 1) on the stage grid, ``p`` a row of
+    :func:`kernel_params`, ``ma`` (m_add1, m_add2) [kg]; ``out`` (len(OUTPUTS), 1, n_t) receives the
+    outputs. Returns (failure code, first grid point not reached), (0, −1) when all were."""
+    return _rk4(y, h, n_t, np.empty(2), p, steer, np.cos(steer), vx, dvx, fz, ma, np.empty(5), out,
+                np.int64(0))
