@@ -72,7 +72,8 @@ BAD_VALUES = {
         (["--out", "{tmp}/demo", "-j", "-1"], ["workers", "-1", "--analysis-workers"]),
     ],
     "export-fmu": [
-        (["--model", "abstract", "--out", "{tmp}/a.fmu"], ["--model", "abstract", "reference"]),
+        (["--model", "bicycle", "--out", "{tmp}/a.fmu"], ["--model", "bicycle", "reference", "abstract"]),
+        (["--fmi-version", "1", "--out", "{tmp}/a.fmu"], ["--fmi-version", "1", "[2, 3]"]),
         (["--out", "{tmp}/truck.zip"], ["--out", "truck.zip", ".fmu"]),
         (["--out", "{missing}/truck.fmu"], ["--out", "no-such-folder", "does not exist"]),
     ],

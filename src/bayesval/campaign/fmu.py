@@ -288,6 +288,17 @@ def fmu_setup(study: Study, role: Role = REFERENCE) -> FmuSetup:
                     md.fmiVersion, starts, tuple(role.per_sample), tunable)
 
 
+def _free(fmu, v3: bool) -> None:
+    """Terminate and free an FMU instance, whatever state it is in; its library stays loaded (an FMU
+    that embeds Python corrupts the heap when unloaded)."""
+    free = fmu.fmi3FreeInstance if v3 else fmu.fmi2FreeInstance
+    for call in (fmu.terminate, lambda: free(fmu.component)):
+        try:
+            call()
+        except Exception:   # an FMU in an error state may refuse to terminate; it is freed anyway
+            pass
+
+
 class _Instance:
     """One instantiated co-simulation FMU (FMPy ``FMU2Slave`` or ``FMU3Slave``) with a logger that
     keeps its messages, and the few FMI calls the runner makes, with one signature for both versions."""
@@ -333,6 +344,9 @@ class _Instance:
             self.fmu = FMU2Slave(**kwargs)
             self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self.used = False
+        # freed before the interpreter exits: an FMU that embeds Python crashes if left to the garbage
+        # collector during shutdown
+        weakref.finalize(self, _free, self.fmu, self.v3)
 
     def set(self, mapped: list[Mapped], values: list) -> None:
         """Start values or inputs of any type (FMI 2.0 or 3.0 type names), one call per variable."""

@@ -3,7 +3,7 @@ pythonfmu3 (FMI 3.0), behind one interface, so that each model's co-simulation s
 (:class:`SlaveCore`) and exported in either version.
 
 :class:`SlaveCore` is mixed into ``pythonfmu.Fmi2Slave`` or ``pythonfmu3.Fmi3Slave`` by the slave
-script with an :class:`Api` (:data:`FMI2`, :data:`FMI3`); it registers variables with their units
+script with an :class:`Api` (:func:`fmi2_api`, :func:`fmi3_api`); it registers variables with their units
 (FMI 2.0: ``UnitDefinitions`` added to the model description and outputs listed as
 ``InitialUnknowns``, §2.2.8; FMI 3.0: pythonfmu3's units and the independent variable ``time``) and
 logs errors with the version's status. :func:`build_fmu` packs a slave script with the version's
@@ -13,6 +13,7 @@ builder.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import logging
 import shutil
@@ -40,7 +41,9 @@ class Api:
     status: type
 
 
-def _fmi2() -> Api:
+@functools.cache
+def fmi2_api() -> Api:
+    """pythonfmu's variable classes and enumerations (FMI 2.0)."""
     from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
     from pythonfmu.enums import Fmi2Status
 
@@ -60,16 +63,23 @@ def _fmi2() -> Api:
     return Api("2.0", UnitReal, Boolean, Integer, Fmi2Causality, Fmi2Variability, Fmi2Status)
 
 
-def _fmi3() -> Api:
+@functools.cache
+def fmi3_api() -> Api:
+    """pythonfmu3's variable classes and enumerations (FMI 3.0)."""
     from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Status, Fmi3Variability, Int32
 
     return Api("3.0", Float64, Boolean, Int32, Fmi3Causality, Fmi3Variability, Fmi3Status)
 
 
 class SlaveCore:
-    """Version-independent helpers of a slave; the class that mixes it in sets ``api``."""
+    """Version-independent helpers of a slave, mixed into pythonfmu's ``Fmi2Slave`` or pythonfmu3's
+    ``Fmi3Slave``; the version follows from that base class (pythonfmu instantiates a class built
+    from the slave class's bases, so the script's class body must stay empty)."""
 
-    api: Api
+    @property
+    def api(self) -> Api:
+        fmi3 = any(c.__module__.split(".")[0] == "pythonfmu3" for c in type(self).__mro__)
+        return fmi3_api() if fmi3 else fmi2_api()
 
     def add_real(self, name: str, causality: str, variability: str, unit: str | None = None,
                  description: str | None = None, **kwargs) -> None:
@@ -123,20 +133,6 @@ class SlaveCore:
         return root
 
 
-class _Lazy:
-    def __init__(self, make):
-        self._make = make
-        self._api = None
-
-    def __get__(self, obj, owner) -> Api:
-        if self._api is None:
-            self._api = self._make()
-        return self._api
-
-
-FMI2 = _Lazy(_fmi2)
-FMI3 = _Lazy(_fmi3)
-
 
 def build_fmu(scripts: dict[int, Path], out: str | Path, fmi_version: int = 2) -> Path:
     """Pack the slave script of ``fmi_version`` (2: pythonfmu, 3: pythonfmu3) into the FMU ``out``
@@ -160,3 +156,15 @@ def build_fmu(scripts: dict[int, Path], out: str | Path, fmi_version: int = 2) -
         built = FmuBuilder.build_FMU(scripts[fmi_version], dest=folder, needsExecutionTool="true")
         shutil.move(str(built), out)
     return out
+
+
+#: references to each slave script's namespace (:func:`pin_namespace`)
+_PINNED: list[dict] = []
+
+
+def pin_namespace(namespace: dict, count: int = 100_000) -> None:
+    """Hold ``count`` references to a slave script's module namespace. pythonfmu's loader releases one
+    reference to it that it does not own each time it instantiates the FMU (``findClass``); a script
+    whose namespace few functions refer to is freed by the second instance in a process and the
+    importer crashes."""
+    _PINNED.extend([namespace] * count)

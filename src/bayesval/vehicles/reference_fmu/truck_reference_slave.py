@@ -3,11 +3,11 @@ slave :class:`~bayesval.vehicles.reference_fmu.slave.TruckReferenceSlave` on pyt
 
 from pythonfmu import Fmi2Slave
 
-from bayesval.vehicles.fmu_export import FMI2
+from bayesval.vehicles.fmu_export import pin_namespace
 from bayesval.vehicles.reference_fmu.slave import TruckReferenceSlave
+
+pin_namespace(globals())
 
 
 class TruckReference(TruckReferenceSlave, Fmi2Slave):
     """The open tractor-semitrailer reference model (bayesval), FMI 2.0."""
-
-    api = FMI2

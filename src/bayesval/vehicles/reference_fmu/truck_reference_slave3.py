@@ -3,11 +3,8 @@ slave :class:`~bayesval.vehicles.reference_fmu.slave.TruckReferenceSlave` on pyt
 
 from pythonfmu3 import Fmi3Slave
 
-from bayesval.vehicles.fmu_export import FMI3
 from bayesval.vehicles.reference_fmu.slave import TruckReferenceSlave
 
 
 class TruckReference(TruckReferenceSlave, Fmi3Slave):
     """The open tractor-semitrailer reference model (bayesval), FMI 3.0."""
-
-    api = FMI3

@@ -3,11 +3,8 @@ slave :class:`~bayesval.vehicles.single_track_fmu.slave.SingleTrackSlave` on pyt
 
 from pythonfmu3 import Fmi3Slave
 
-from bayesval.vehicles.fmu_export import FMI3
 from bayesval.vehicles.single_track_fmu.slave import SingleTrackSlave
 
 
 class SingleTrack(SingleTrackSlave, Fmi3Slave):
     """The single-track tractor-semitrailer model (bayesval's abstract model), FMI 3.0."""
-
-    api = FMI3
