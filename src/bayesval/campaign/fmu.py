@@ -43,6 +43,7 @@ import xarray as xr
 from bayesval.campaign.config import Study
 from bayesval.manoeuvres import Manoeuvre
 from bayesval.vehicles.inputs import DriveInputs
+from bayesval.vehicles.integration import stage_times
 from bayesval.vehicles.outputs import AXLES, OPTIONAL_VARIABLES, VARIABLES, make_dataset
 
 #: per-sample outputs of a reference run [kg] (§4.2), read once after initialization
@@ -136,6 +137,9 @@ class FmuSetup:
     starts: dict[str, Mapped] = field(default_factory=dict)   # per-sample drive input -> FMU start
     per_sample: tuple[str, ...] = tuple(PER_SAMPLE)          # outputs read once after initialization
     tunable: dict[str, tuple[Mapped, object]] = field(default_factory=dict)
+    interface: str = "co-simulation"   # or "model exchange" (FMI 3.0): bayesval integrates
+    n_states: int = 0
+    n_events: int = 0
 
 
 def _spec(study: Study, role: Role):
@@ -200,12 +204,15 @@ def fmu_setup(study: Study, role: Role = REFERENCE) -> FmuSetup:
         md = read_model_description(str(path), validate=True)
     except Exception as exc:  # FMPy raises plain exceptions listing the problems of the description
         raise study.error((sec, "path"), spec.path, f"not a valid FMU: {exc}") from None
-    if md.fmiVersion not in FMI_VERSIONS or md.coSimulation is None:
-        kinds = [k for k, v in (("model exchange", md.modelExchange), ("co-simulation", md.coSimulation))
-                 if v is not None]
+    if md.fmiVersion not in FMI_VERSIONS:
         raise study.error((sec, "path"), spec.path,
-                          f"need an FMI {' or '.join(FMI_VERSIONS)} co-simulation FMU; this is FMI "
-                          f"{md.fmiVersion} {' and '.join(kinds) or 'without an interface'}")
+                          f"need an FMI {' or '.join(FMI_VERSIONS)} FMU; this is FMI {md.fmiVersion}")
+    if md.coSimulation is None and (md.modelExchange is None or md.fmiVersion != "3.0"):
+        kind = "model exchange" if md.modelExchange else "without an interface"
+        raise study.error((sec, "path"), spec.path,
+                          "need a co-simulation FMU (FMI 2.0 or 3.0) or an FMI 3.0 model-exchange FMU; "
+                          f"this is FMI {md.fmiVersion} {kind}")
+    interface = md.coSimulation or md.modelExchange
     variables = {v.name: v for v in md.modelVariables}
 
     def lookup(key: tuple, name: str, causalities: tuple[str, ...]):
@@ -284,8 +291,10 @@ def fmu_setup(study: Study, role: Role = REFERENCE) -> FmuSetup:
             raise study.error((sec, "step"), step,
                               f"the study's dt = {study.spec.dt:g} s must be a whole multiple of it")
     tunable = {n: (mapped(v), _start(v)) for n, v in variables.items() if v.causality == "parameter"}
-    return FmuSetup(path, md.guid, md.coSimulation.modelIdentifier, parameters, fixed, inputs, outputs, step,
-                    md.fmiVersion, starts, tuple(role.per_sample), tunable)
+    return FmuSetup(path, md.guid, interface.modelIdentifier, parameters, fixed, inputs, outputs, step,
+                    md.fmiVersion, starts, tuple(role.per_sample), tunable,
+                    "co-simulation" if md.coSimulation else "model exchange",
+                    md.numberOfContinuousStates, md.numberOfEventIndicators)
 
 
 def _free(fmu, v3: bool) -> None:
@@ -319,8 +328,14 @@ class _Instance:
             def log3(env, status, category, message):
                 self.messages.append((message or b"").decode("utf-8", "replace"))
 
-            self.fmu = FMU3Slave(**kwargs)
-            self.fmu.instantiate(loggingOn=True, logMessage=log3)
+            if setup.interface == "model exchange":
+                from fmpy.fmi3 import FMU3Model
+
+                self.fmu = FMU3Model(**kwargs)
+                self.fmu.instantiate(loggingOn=True, logMessage=log3)
+            else:
+                self.fmu = FMU3Slave(**kwargs)
+                self.fmu.instantiate(loggingOn=True, logMessage=log3)
             self._flags = [ctypes.c_bool(False) for _ in range(3)]
             self._last = ctypes.c_double(0.0)
         else:
@@ -403,6 +418,8 @@ class FmuRunner:
     def __init__(self, setup: FmuSetup) -> None:
         self.setup = setup
         self.series = {k: m for k, m in setup.outputs.items() if k not in setup.per_sample}
+        self._factor = np.array([m.factor for m in self.series.values()])
+        self._offset = np.array([m.offset for m in self.series.values()])
         self._instance: _Instance | None = None
 
     def __getstate__(self):
@@ -429,51 +446,139 @@ class FmuRunner:
 
     def run(self, starts: list[tuple[Mapped, object]], tc: np.ndarray, sub: int, u: np.ndarray,
             out: np.ndarray, per: np.ndarray) -> str:
-        """One sample: start values ``starts`` (FMU units), inputs ``u`` (communication point, input) in
-        FMU units at the communication points ``tc``; fills ``out`` (series, grid point) and ``per``
-        (the per-sample outputs) in bayesval units; returns "" or the failure reason."""
+        """One sample: start values ``starts`` (FMU units), inputs ``u`` (stage point, input) in FMU units
+        on the RK4 stage grid of the communication points ``tc`` (:func:`~bayesval.vehicles.
+        integration.stage_times`; a co-simulation FMU is given those at the communication points);
+        fills ``out`` (series, grid point) and ``per`` (the per-sample outputs) in bayesval units;
+        returns "" or the failure reason."""
         s = self.setup
-        series = self.series
         inst = self._open()
         n_in = len(s.inputs)
-        vr_out = (ctypes.c_uint * len(series))(*[m.vr for m in series.values()])
-        buf = (ctypes.c_double * len(series))()
-        vr_in = (ctypes.c_uint * n_in)(*[m.vr for m in s.inputs.values()])
-        ubuf = (ctypes.c_double * n_in)()
-        factor = np.array([m.factor for m in series.values()])
-        offset = np.array([m.offset for m in series.values()])
-        names = list(series)
-        h = float(tc[1] - tc[0]) if tc.size > 1 else 0.0
-        k = 0
+        self._vr_in = (ctypes.c_uint * n_in)(*[m.vr for m in s.inputs.values()])
+        self._ubuf = (ctypes.c_double * n_in)()
+        self._vr_out = (ctypes.c_uint * len(self.series))(*[m.vr for m in self.series.values()])
+        self._buf = (ctypes.c_double * len(self.series))()
+        where = [0.0]   # the time reached, for the message of a failure
         try:
             inst.initialize(float(tc[-1]))
             fixed = [*s.fixed.values(), *starts]
             inst.set([m for m, _ in fixed], [v for _, v in fixed])
-            ubuf[:] = u[0].tolist()
-            inst.set_reals(vr_in, n_in, ubuf)
+            self._feed(inst, u[0])
             inst.fmu.exitInitializationMode()
             pvr = [s.outputs[k] for k in s.per_sample]
             raw = inst.get_reals([m.vr for m in pvr]) if pvr else []
             per[:] = [m.factor * v + m.offset for m, v in zip(pvr, raw, strict=True)]
-            for k in range(tc.size):
-                if k:
-                    inst.do_step(float(tc[k - 1]), h)
-                    ubuf[:] = u[k].tolist()
-                    inst.set_reals(vr_in, n_in, ubuf)
-                if k % sub == 0:
-                    inst.get_into(vr_out, len(series), buf)
-                    row = factor * np.frombuffer(buf, float) + offset
-                    if not np.isfinite(row).all():
-                        bad = names[int(np.flatnonzero(~np.isfinite(row))[0])]
-                        out[:, k // sub:] = np.nan
-                        value = row[names.index(bad)]
-                        return f"FMU output {series[bad].name} is {value} at t = {tc[k]:.2f} s"
-                    out[:, k // sub] = row
+            loop = self._exchange if s.interface == "model exchange" else self._cosimulate
+            return loop(inst, tc, sub, u, out, where)
         except Exception as exc:
+            k = int(round(where[0] / (tc[1] - tc[0]))) if tc.size > 1 else 0
             out[:, -(-k // sub):] = np.nan
             log = "; ".join(m for m in inst.messages if m) or str(exc)
-            return f"FMU failed at t = {tc[k]:.2f} s: {log}"
+            return f"FMU failed at t = {where[0]:.2f} s: {log}"
+
+    def _feed(self, inst: _Instance, row: np.ndarray) -> None:
+        self._ubuf[:] = row.tolist()
+        inst.set_reals(self._vr_in, len(row), self._ubuf)
+
+    def _record(self, inst: _Instance, out: np.ndarray, k: int, t: float) -> str:
+        """The outputs now into column ``k`` of ``out``; "" or the reason of a non-finite one."""
+        series = self.series
+        inst.get_into(self._vr_out, len(series), self._buf)
+        row = self._factor * np.frombuffer(self._buf, float) + self._offset
+        if not np.isfinite(row).all():
+            j = int(np.flatnonzero(~np.isfinite(row))[0])
+            out[:, k:] = np.nan
+            return f"FMU output {list(series.values())[j].name} is {row[j]} at t = {t:.2f} s"
+        out[:, k] = row
         return ""
+
+    def _cosimulate(self, inst, tc, sub, u, out, where) -> str:
+        """Co-simulation: the FMU steps from one communication point to the next."""
+        h = float(tc[1] - tc[0]) if tc.size > 1 else 0.0
+        for k in range(tc.size):
+            where[0] = float(tc[k])
+            if k:
+                inst.do_step(float(tc[k - 1]), h)
+                self._feed(inst, u[2 * k])
+            if k % sub == 0:
+                reason = self._record(inst, out, k // sub, tc[k])
+                if reason:
+                    return reason
+        return ""
+
+    def _exchange(self, inst, tc, sub, u, out, where) -> str:
+        """Model exchange: bayesval's classical RK4 at the communication step, the inputs set at each
+        stage time (as the built-in models take them); an event indicator that changes sign at a
+        step's end is an event, and an FMU that then asks to terminate fails the sample with its log."""
+        fmu, s = inst.fmu, self.setup
+        nx, nz = s.n_states, s.n_events
+        bufs = [(ctypes.c_double * nx)() for _ in range(3)]
+        x, xs, dx = (np.frombuffer(b, float) for b in bufs)
+        zbuf = (ctypes.c_double * max(nz, 1))()
+        if self._event(fmu):
+            raise RuntimeError("the FMU terminated the simulation at initialization")
+        fmu.enterContinuousTimeMode()
+        fmu.getContinuousStates(bufs[0], nx)
+
+        def slope(t: float, j: int, state) -> np.ndarray:
+            fmu.setTime(t)
+            self._feed(inst, u[j])
+            fmu.setContinuousStates(state, nx)
+            fmu.getContinuousStateDerivatives(bufs[2], nx)
+            return dx.copy()
+
+        def indicators() -> np.ndarray:
+            if nz:
+                fmu.getEventIndicators(zbuf, nz)
+            return np.array(zbuf[:nz])
+
+        z = indicators()
+        for k in range(tc.size):
+            t = where[0] = float(tc[k])
+            k1 = slope(t, 2 * k, bufs[0])
+            if k:
+                _, terminate = fmu.completedIntegratorStep()
+                z_new = indicators()
+                if terminate or np.any(np.signbit(z_new) != np.signbit(z)):
+                    fmu.enterEventMode()
+                    if terminate or self._event(fmu):
+                        raise RuntimeError("the FMU terminated the simulation")
+                    fmu.enterContinuousTimeMode()
+                    fmu.getContinuousStates(bufs[0], nx)
+                    k1 = slope(t, 2 * k, bufs[0])
+                    z_new = indicators()
+                z = z_new
+            if k % sub == 0:
+                reason = self._record(inst, out, k // sub, t)
+                if reason:
+                    return reason
+            if k == tc.size - 1:
+                break
+            h = float(tc[k + 1] - tc[k])
+            mid = 0.5 * (tc[k] + tc[k + 1])
+            xs[:] = x + 0.5 * h * k1
+            k2 = slope(mid, 2 * k + 1, bufs[1])
+            xs[:] = x + 0.5 * h * k2
+            k3 = slope(mid, 2 * k + 1, bufs[1])
+            xs[:] = x + h * k3
+            k4 = slope(float(tc[k + 1]), 2 * k + 2, bufs[1])
+            x[:] = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            if not np.isfinite(x).all():
+                where[0] = float(tc[k + 1])
+                out[:, -(-(k + 1) // sub):] = np.nan
+                return f"FMU state became non-finite at t = {tc[k + 1]:.2f} s"
+        return ""
+
+    @staticmethod
+    def _event(fmu) -> bool:
+        """Update the discrete states until they settle (FMI 3.0 event mode); whether the FMU asks to
+        terminate."""
+        while True:
+            update, terminate, *_ = fmu.updateDiscreteStates()
+            if terminate:
+                return True
+            if not update:
+                return False
 
     def run_all(self, n: int, starts, tc: np.ndarray, sub: int, u, n_t: int):
         """Every sample ``i`` with ``starts(i)`` and inputs ``u(i)``: (series (variable, sample, time),
@@ -503,8 +608,9 @@ class FmuReference:
         s = self.setup
         t = manoeuvre.time_grid(dt)
         tc, sub = self.runner.grid(t)
-        feed = {"steer": np.asarray(manoeuvre.steer(tc), float),
-                "vx_target": np.full(tc.size, float(manoeuvre.speed))}
+        ts = stage_times(tc)
+        feed = {"steer": np.asarray(manoeuvre.steer(ts), float),
+                "vx_target": np.full(ts.size, float(manoeuvre.speed))}
         u = np.stack([m.factor * feed[k] + m.offset for k, m in s.inputs.items()], axis=1)
         n = len(next(iter(samples.values()))) if samples else 1
         columns = {k: np.asarray(samples[k], float) for k in s.parameters}
@@ -515,7 +621,7 @@ class FmuReference:
         out, per, failed, reasons = self.runner.run_all(n, starts, tc, sub, lambda i: u, t.size)
         data = {k: out[j] for j, k in enumerate(self.runner.series)}
         if "steer" not in data:   # the angle fed to the FMU
-            data["steer"] = np.broadcast_to(feed["steer"][::sub], (n, t.size)).copy()
+            data["steer"] = np.broadcast_to(feed["steer"][::2 * sub], (n, t.size)).copy()
         ds = make_dataset(t, data, model="fmu", failed=failed, failure_reason=reasons,
                           attrs={"manoeuvre": manoeuvre.name, "dt": float(dt), "fmu": s.path.name})
         ds.update({k: ("sample", per[j], {"units": "kg"}) for j, k in enumerate(s.per_sample)})
@@ -579,11 +685,12 @@ class FmuAbstract:
         s = self.setup
         t = manoeuvre.time_grid(dt)
         tc, sub = self.runner.grid(t)
+        ts = stage_times(tc)
         n = inputs.n_samples
-        steer = np.asarray(manoeuvre.steer(tc), float)
-        vx = _on_grid(np.asarray(inputs.vx, float), t, tc)
-        fz = _on_grid(np.asarray(inputs.fz, float), t, tc)
-        feed = {"steer": np.broadcast_to(steer, (n, tc.size)), "vx1": vx,
+        steer = np.asarray(manoeuvre.steer(ts), float)
+        vx = _on_grid(np.asarray(inputs.vx, float), t, ts)
+        fz = _on_grid(np.asarray(inputs.fz, float), t, ts)
+        feed = {"steer": np.broadcast_to(steer, (n, ts.size)), "vx1": vx,
                 **{f"fz_{a}": fz[:, j] for j, a in enumerate(AXLES)}}
         u = np.stack([m.factor * feed[k] + m.offset for k, m in s.inputs.items()], axis=2)
         per_sample = {"m_add1": inputs.m_add[:, 0], "m_add2": inputs.m_add[:, 1]}
@@ -595,7 +702,7 @@ class FmuAbstract:
 
         out, _, failed, reasons = self.runner.run_all(n, starts, tc, sub, lambda i: u[i], t.size)
         data = {k: out[j] for j, k in enumerate(self.runner.series)}
-        fed = {"steer": np.broadcast_to(steer[::sub], (n, t.size)), "vx1": inputs.vx,
+        fed = {"steer": np.broadcast_to(steer[::2 * sub], (n, t.size)), "vx1": inputs.vx,
                **{f"fz_{a}": inputs.fz[:, j] for j, a in enumerate(AXLES)}}
         lost = np.isnan(out[0]) if out.size else np.zeros((n, t.size), bool)
         for k, v in fed.items():
