@@ -74,6 +74,7 @@ BAD_VALUES = {
     "export-fmu": [
         (["--model", "bicycle", "--out", "{tmp}/a.fmu"], ["--model", "bicycle", "reference", "abstract"]),
         (["--fmi-version", "1", "--out", "{tmp}/a.fmu"], ["--fmi-version", "1", "[2, 3]"]),
+        (["--model-exchange", "--out", "{tmp}/a.fmu"], ["--model-exchange", "--fmi-version 3"]),
         (["--out", "{tmp}/truck.zip"], ["--out", "truck.zip", ".fmu"]),
         (["--out", "{missing}/truck.fmu"], ["--out", "no-such-folder", "does not exist"]),
     ],

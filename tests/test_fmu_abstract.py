@@ -1,6 +1,8 @@
 """FMUs of bayesval's models beyond the FMI 2.0 reference: the single-track abstract model exported as
-an FMU (``bayesval export-fmu --model abstract``) and used as ``[abstract] model = "fmu"``, and FMI 3.0
-co-simulation FMUs (``--fmi-version 3``, pythonfmu3) of both models. The FMUs are built once per session."""
+an FMU (``bayesval export-fmu --model abstract``) and used as ``[abstract] model = "fmu"``, FMI 3.0
+co-simulation FMUs (``--fmi-version 3``, pythonfmu3) of both models, and the FMI 3.0 model-exchange
+FMU of the reference (``--model-exchange``), which bayesval integrates itself. The FMUs are built once
+per session."""
 
 from __future__ import annotations
 
@@ -25,9 +27,11 @@ def _export(folder: Path, model: str, name: str, version: int) -> Path:
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory) -> Path:
-    """``single_track.fmu`` (FMI 2.0), ``single_track3.fmu``, ``truck_reference.fmu`` (2.0) and
-    ``truck_reference3.fmu`` (3.0) in one folder."""
+    """``single_track.fmu`` (FMI 2.0), ``single_track3.fmu``, ``truck_reference.fmu`` (2.0),
+    ``truck_reference3.fmu`` (3.0) and ``truck_reference_me.fmu`` (3.0, model exchange) in one folder."""
     folder = tmp_path_factory.mktemp("fmus")
+    subprocess.run([str(BIN / "bayesval"), "export-fmu", "--fmi-version", "3", "--model-exchange", "--out",
+                    "truck_reference_me.fmu"], cwd=folder, check=True, capture_output=True, text=True)
     _export(folder, "abstract", "single_track.fmu", 2)
     _export(folder, "abstract", "single_track3.fmu", 3)
     _export(folder, "reference", "truck_reference.fmu", 2)
@@ -192,3 +196,82 @@ def test_fmi3_fmu_sample_that_fails_is_flagged_with_the_fmu_log(fmus):
     assert failed.any() and not failed.all()
     for ok, why in zip(failed, res.failure_reason_reference.values, strict=True):
         assert ("rolled over" in why) == ok
+
+
+def test_fmi2_fmus_instantiate_many_times_in_one_process(fmus):
+    """pythonfmu's loader drops a reference to the slave script's namespace per instance; the scripts
+    pin it, so a worker that opens the FMU again (after a failed reset) keeps working."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    for name in ("truck_reference.fmu", "single_track.fmu"):
+        md = read_model_description(str(fmus / name))
+        for i in range(12):
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmus / name)),
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"i{i}")
+            fmu.instantiate()
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            fmu.doStep(0.0, 0.01)
+            fmu.terminate()
+
+
+# ----------------------------------------------------------------------------------- model exchange
+ME = '[reference]\nmodel = "fmu"\npath = "truck_reference_me.fmu"\n'
+
+
+def test_model_exchange_reference_gives_the_built_in_d_to_rounding(fmus):
+    """A model-exchange FMU is integrated by bayesval with the built-in models' RK4, its inputs set at
+    every stage time: d equals the built-in reference's to 1e-9 relative (measured: 2.3e-12), where the
+    co-simulation FMU, which extrapolates steer within a step, gets 1.3e-3."""
+    from fmpy import read_model_description
+
+    from bayesval.campaign.runner import run_chunk
+
+    md = read_model_description(str(fmus / "truck_reference_me.fmu"), validate=True)
+    assert md.coSimulation is None and md.modelExchange is not None and md.numberOfContinuousStates == 22
+    a = run_chunk(_study(fmus), 0, 4).results
+    b = run_chunk(_study(fmus, reference=ME), 0, 4).results
+    c = run_chunk(_study(fmus, reference=ME.replace("truck_reference_me", "truck_reference3")), 0, 4).results
+    assert not b.failed_reference.values.any()
+    assert np.max(_relative(b.x_I.values, a.x_I.values)) < 1e-9
+    assert np.max(_relative(b.d.values, a.d.values)) < 1e-9
+    assert np.max(_relative(c.d.values, a.d.values)) > 1e-5   # co-simulation: the extrapolated steer
+
+
+def test_model_exchange_rollover_is_an_event_that_fails_the_sample_with_the_fmu_log(fmus):
+    """The roll margin is the FMU's event indicator: where it changes sign the FMU logs the roll-over
+    and terminates; those samples are flagged, and each fails where the built-in reference rolls over."""
+    from bayesval.campaign.runner import run_chunk
+
+    mapped = ME + '\n[reference.parameters.roll_limit]\nname = "roll_limit"\n'
+    drawn = '\n[uncertain.roll_limit]\ndistribution = "uniform"\nloc = 0.0005\nscale = 0.02\n'
+    res = run_chunk(_study(fmus, reference=mapped, extra=drawn), 0, 6).results
+    failed = res.failed_reference.values
+    assert failed.any() and not failed.all()
+    for ok, why in zip(failed, res.failure_reason_reference.values, strict=True):
+        assert ("rolled over" in why) == ok
+    assert np.isnan(res.x_I.values[failed]).all() and np.isfinite(res.x_I.values[~failed]).all()
+
+
+def test_fmi2_model_exchange_fmu_is_refused_at_its_path(fmus, tmp_path):
+    """FMI 2.0 model exchange is not supported: the study stops at the FMU's path."""
+    import re
+    import zipfile
+
+    from bayesval.campaign.config import StudyConfigError
+
+    with zipfile.ZipFile(fmus / "truck_reference.fmu") as zin, \
+            zipfile.ZipFile(tmp_path / "me2.fmu", "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = re.sub(rb'<CoSimulation[^>]*?modelIdentifier="(\w+)"[^>]*?/>',
+                              rb'<ModelExchange modelIdentifier="\1"/>', data)
+            zout.writestr(item, data)
+    with pytest.raises(StudyConfigError) as info:
+        _study(tmp_path, reference=ME.replace("truck_reference_me", "me2"))
+    assert info.value.field == "reference.path"
+    assert "need a co-simulation FMU (FMI 2.0 or 3.0) or an FMI 3.0 model-exchange FMU; this is FMI 2.0 " \
+           "model exchange" in str(info.value)
