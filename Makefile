@@ -23,9 +23,11 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/run.py
 
-# the open reference as an FMU next to the example study that uses it (not committed: a build product)
+# the open reference and the single-track model as FMUs next to the example studies that use them
+# (not committed: build products)
 fmu-example: $(STAMP)
 	$(BIN)/bayesval export-fmu --model reference --out examples/truck_reference.fmu
+	$(BIN)/bayesval export-fmu --model abstract --out examples/single_track.fmu
 
 # recorded runs of examples/recorded/ (MDF4 and CSV, generated from the built-in reference)
 example-recorded: $(STAMP)

@@ -275,3 +275,20 @@ def test_fmi2_model_exchange_fmu_is_refused_at_its_path(fmus, tmp_path):
     assert info.value.field == "reference.path"
     assert "need a co-simulation FMU (FMI 2.0 or 3.0) or an FMI 3.0 model-exchange FMU; this is FMI 2.0 " \
            "model exchange" in str(info.value)
+
+
+def test_example_fmu_abstract_study_loads_next_to_the_exported_fmu(fmus):
+    """examples/fmu_abstract_study.toml: the thesis study with the single-track FMU as abstract model."""
+    import shutil
+
+    from bayesval.campaign.config import load_study
+    from bayesval.campaign.fmu import ABSTRACT as ROLE
+    from bayesval.campaign.fmu import fmu_setup, test_case_starts
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "fmu_abstract_study.toml"
+    copy = fmus / example.name
+    shutil.copy(example, copy)
+    study = load_study(copy)
+    assert fmu_setup(study, ROLE) == fmu_setup(_study(fmus, ABSTRACT), ROLE)
+    assert test_case_starts(study) == {"TC1": {"Ccy11": 5.32}, "TC2": {"Ccy11": 10.64},
+                                       "TC3": {"Ccy11": 2.66}}
