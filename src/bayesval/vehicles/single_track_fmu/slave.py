@@ -25,6 +25,7 @@ status with the reason in the log; the outputs are NaN from then on.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from bayesval.errors import ParameterError
 from bayesval.vehicles.fmu_export import SlaveCore
@@ -55,16 +56,65 @@ def _unit(name: str) -> str:
     return "kg" if name.startswith("m") else "m"
 
 
-def _lagrange(ts: list[float], values: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """Values (channel, point) through the points ``ts`` at ``targets`` (Lagrange polynomial)."""
-    out = np.zeros((values.shape[0], targets.size))
-    for i, ti in enumerate(ts):
-        w = np.ones(targets.size)
-        for j, tj in enumerate(ts):
+@njit(cache=True, error_model="numpy")
+def _lagrange_nb(ts: np.ndarray, values: np.ndarray, m: int, target: float, out: np.ndarray) -> None:
+    """``out`` (channel,) = the Lagrange polynomial through the ``m`` points ``ts[:m]``,
+    ``values[:, :m]`` (channel, point), at ``target``."""
+    out[:] = 0.0
+    for i in range(m):
+        w = 1.0
+        for j in range(m):
             if j != i:
-                w *= (targets - tj) / (ti - tj)
-        out += values[:, i:i + 1] * w
-    return out
+                w *= (target - ts[j]) / (ts[i] - ts[j])
+        for c in range(values.shape[0]):
+            out[c] += w * values[c, i]
+
+
+@njit(cache=True, error_model="numpy")
+def stage_inputs_nb(ts, values, m, t, h, u, steer, vx, dvx, fz, ahead, ahead2):
+    """Push the inputs ``u`` (INPUTS order) at ``t`` [s] onto the history ``ts`` (k,), ``values``
+    (len(INPUTS), k) of ``m`` points (a point at the same time is replaced; the oldest drops out) and
+    write the inputs on the stage grid of one step of ``h`` [s] (``h`` = 0: at t only, first column):
+    ``steer`` at t + h/2 and t + h and ``vx1``, ``fz`` at t + h by Lagrange extrapolation, ``vx1`` and
+    ``fz`` at t + h/2 and ``dvx1/dt`` from the piecewise-linear interpolant of the grid values (as
+    :func:`bayesval.vehicles.integration.stage_slopes`). ``ahead``, ``ahead2`` (len(INPUTS),) are
+    scratch. Returns the new number of points."""
+    k = ts.size
+    if m > 0 and abs(ts[m - 1] - t) <= 1e-9 * max(1.0, abs(t)):   # the same communication point
+        m -= 1
+    elif m == k:
+        for i in range(k - 1):
+            ts[i] = ts[i + 1]
+            values[:, i] = values[:, i + 1]
+        m -= 1
+    ts[m] = t
+    values[:, m] = u
+    m += 1
+    step = h if h > 0 else (ts[m - 1] - ts[m - 2] if m > 1 else 0.0)
+    prev = next_ = this = 0.0   # slopes of vx1 over the previous, this and the next interval
+    if step > 0.0:
+        _lagrange_nb(ts, values, m, t + step, ahead)
+        _lagrange_nb(ts, values, m, t + 2.0 * step, ahead2)
+        this = (ahead[1] - u[1]) / step
+        next_ = (ahead2[1] - ahead[1]) / step
+        prev = (u[1] - values[1, m - 2]) / (t - ts[m - 2]) if m > 1 else this
+    steer[0] = u[0]
+    vx[0] = u[1]
+    dvx[0] = 0.5 * (prev + this)
+    for c in range(5):
+        fz[c, 0] = u[2 + c]
+    if h > 0.0:
+        _lagrange_nb(ts, values[:1], m, t + 0.5 * h, ahead2)
+        steer[1] = ahead2[0]
+        steer[2] = ahead[0]
+        vx[1] = 0.5 * (u[1] + ahead[1])
+        vx[2] = ahead[1]
+        dvx[1] = this
+        dvx[2] = 0.5 * (this + next_)
+        for c in range(5):
+            fz[c, 1] = 0.5 * (u[2 + c] + ahead[2 + c])
+            fz[c, 2] = ahead[2 + c]
+    return m
 
 
 class SingleTrackSlave(SlaveCore):
@@ -134,51 +184,30 @@ class SingleTrackSlave(SlaveCore):
                                                      fz0=static_axle_loads(params))[0])
         self._ma = ma
         self._x = np.zeros(7)
-        self._history: list[tuple[float, np.ndarray]] = []
+        points = max(0, min(int(self.input_order), 3)) + 1
+        self._ht = np.zeros(points)                     # history of the inputs: times [s] …
+        self._hv = np.zeros((len(INPUTS), points))      # … and values, the last self._m points
+        self._m = 0
+        n_in = len(INPUTS)
+        self._stage = {"u": np.zeros(n_in), "steer": np.zeros(3), "vx": np.zeros(3), "dvx": np.zeros(3),
+                       "fz": np.zeros((5, 3)), "a": np.zeros(n_in), "b": np.zeros(n_in)}
         self._out = np.empty((len(OUTPUTS), 1, 2))
         self._failed = False
         self._stale = False
         self._t = 0.0
         self._observe(0.0, 0.0)
 
-    def _stages(self, t: float, h: float) -> tuple[np.ndarray, ...]:
-        """The inputs on the stage grid of one step from ``t`` (``h`` = 0: at t only)."""
-        u = np.array([float(getattr(self, k)) for k in INPUTS])
-        if self._history and abs(self._history[-1][0] - t) <= 1e-9 * max(1.0, abs(t)):  # same point
-            self._history[-1] = (t, u)
-        else:
-            self._history.append((t, u))
-        del self._history[:-(max(0, min(int(self.input_order), 3)) + 1)]
-        ts = [p[0] for p in self._history]
-        values = np.stack([p[1] for p in self._history], axis=1)
-        step = h if h > 0 else (ts[-1] - ts[-2] if len(ts) > 1 else 0.0)
-        slopes = [0.0, 0.0, 0.0]   # (previous interval, this one, the next) of vx1
-        ahead = values[:, -1:] if step == 0.0 else _lagrange(ts, values, np.array([t + step, t + 2 * step]))
-        if step > 0:
-            if len(ts) > 1:
-                slopes[0] = (u[1] - values[1, -2]) / (t - ts[-2])
-            slopes[1] = (ahead[1, 0] - u[1]) / step
-            slopes[2] = (ahead[1, 1] - ahead[1, 0]) / step
-            if len(ts) == 1:
-                slopes[0] = slopes[1]
-        dvx_now = 0.5 * (slopes[0] + slopes[1])
-        if h == 0.0:
-            return (np.array([u[0]]), np.array([u[1]]), np.array([dvx_now]),
-                    np.ascontiguousarray(u[2:, None]))
-        mid = 0.5 * (u + ahead[:, 0])
-        steer_mid = _lagrange(ts, values[:1], np.array([t + 0.5 * h]))[0, 0]
-        steer = np.array([u[0], steer_mid, ahead[0, 0]])
-        vx = np.array([u[1], mid[1], ahead[1, 0]])
-        dvx = np.array([dvx_now, slopes[1], 0.5 * (slopes[1] + slopes[2])])
-        fz = np.ascontiguousarray(np.stack([u[2:], mid[2:], ahead[2:, 0]], axis=1))
-        return steer, vx, dvx, fz
-
     def _observe(self, t: float, h: float) -> int:
         """Outputs at the current state (``h`` = 0) or after one step of ``h`` [s]; the failure code."""
-        steer, vx, dvx, fz = self._stages(t, h)
+        st = self._stage
+        for i, name in enumerate(INPUTS):
+            st["u"][i] = getattr(self, name)
+        self._m = stage_inputs_nb(self._ht, self._hv, self._m, t, h, st["u"], st["steer"], st["vx"],
+                                  st["dvx"], st["fz"], st["a"], st["b"])
         n_t = 1 if h == 0.0 else 2
-        code, _ = advance_single(self._x, h if h > 0 else 1.0, n_t, self._p, steer, vx, dvx, fz, self._ma,
-                                 self._out)
+        code, _ = advance_single(self._x, h if h > 0 else 1.0, n_t, self._p, st["steer"][:2 * n_t - 1],
+                                 st["vx"][:2 * n_t - 1], st["dvx"][:2 * n_t - 1],
+                                 np.ascontiguousarray(st["fz"][:, :2 * n_t - 1]), self._ma, self._out)
         column = self._out[:, 0, n_t - 1]
         for j in _X_SHIFTED:   # the moved CoG starts at the origin; the unladen one does in the reference
             column[j] -= self._p[16]
