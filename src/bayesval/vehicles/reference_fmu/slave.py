@@ -46,6 +46,9 @@ OUTPUTS = {**{k: v for k, v in TIME_VARS.items() if k != "steer"},
            "m_add2": ("kg", "semitrailer added mass (payload on the semitrailer axles), section 4.2")}
 
 _TIME_INDEX = {k: i for i, k in enumerate(TIME_VARS)}
+#: the time series the slave outputs and their rows in the kernel's output array
+_SERIES = tuple(k for k in TIME_VARS if k != "steer")
+_SERIES_ROWS = np.array([_TIME_INDEX[k] for k in _SERIES])
 _SWITCHES = ("rigid_roll", "linear_tyres", "small_angle_slip")
 
 
@@ -126,10 +129,7 @@ class TruckReferenceSlave(SlaveCore):
         code, step = advance_nb(self._x, self._dt if n_t > 1 else 1.0, n_t, self._p, steer_half,
                                 float(self.vx_target), self._model._tp, self._model._flags,
                                 self._model._geo, self._out, self._events)
-        column = self._out[:, 0, n_t - 1]
-        for name, k in _TIME_INDEX.items():
-            if name != "steer":
-                self._y[name] = float(column[k])
+        self._y.update(zip(_SERIES, self._out[_SERIES_ROWS, 0, n_t - 1].tolist(), strict=True))
         return code, step
 
     _dt = 0.0
@@ -165,7 +165,7 @@ class TruckReferenceSlave(SlaveCore):
         self._dt = step_size
         code, _ = self._observe(steer_half)
         self._stale = False
-        if code != 0 or not all(np.isfinite(v) for v in self._y.values()):
+        if code != 0 or not np.isfinite(self._out[_SERIES_ROWS, 0, 1]).all():
             self._failed = True
             for name in _TIME_INDEX:
                 if name != "steer":
