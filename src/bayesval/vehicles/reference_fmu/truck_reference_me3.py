@@ -56,6 +56,17 @@ class TruckReference(TruckReferenceSlave, Fmi3SlaveBase, ModelExchange):
         self._x[i] = value
         self._stale = not self._failed
 
+    # the state vector as a whole (pythonfmu3 would look its variables up on every call)
+    def set_continuous_states(self, values):
+        self._x[:] = values
+        self._stale = not self._failed
+
+    def get_continuous_states(self):
+        return self._x.tolist()
+
+    def get_number_of_continuous_states(self) -> int:
+        return N_STATE
+
     def exit_initialization_mode(self):
         super().exit_initialization_mode()
         self._aux = np.empty(N_AUX)
