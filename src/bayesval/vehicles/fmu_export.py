@@ -111,6 +111,29 @@ class SlaveCore:
             self.register_units([Unit(name, **exponents) for name, exponents in
                                  {**BASE_UNITS, "s": {"s": 1}}.items()])
 
+    # outputs: the slave keeps them in ``self._y`` (name -> value) and brings them up to date in
+    # ``self._refresh()``; a read of outputs only is answered from there in one call
+    def _outputs_by_vr(self) -> dict[int, str]:
+        table = self.__dict__.get("_vr_names")
+        if table is None:
+            table = self._vr_names = {v.value_reference: v.name for v in self.vars.values()
+                                      if v.name in self._y}
+        return table
+
+    def _read(self, vrs, slow):
+        names = self._outputs_by_vr()
+        if not all(vr in names for vr in vrs):
+            return slow(vrs)
+        self._refresh()
+        y = self._y
+        return [y[names[vr]] for vr in vrs]
+
+    def get_real(self, vrs):
+        return self._read(vrs, super().get_real)
+
+    def get_float64(self, vrs):
+        return self._read(vrs, super().get_float64)
+
     def fail(self, message: str) -> None:
         self.log(message, self.api.status.error)
 

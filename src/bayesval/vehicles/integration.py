@@ -141,3 +141,17 @@ def make_rk4(rhs, observe, check):
         return 0, -1
 
     return integrate
+
+
+@njit(cache=True, error_model="numpy")
+def lagrange_nb(ts: np.ndarray, values: np.ndarray, m: int, target: float, out: np.ndarray) -> None:
+    """``out`` (channel,) = the Lagrange polynomial through the ``m`` points ``ts[:m]``,
+    ``values[:, :m]`` (channel, point), at ``target``."""
+    out[:] = 0.0
+    for i in range(m):
+        w = 1.0
+        for j in range(m):
+            if j != i:
+                w *= (target - ts[j]) / (ts[i] - ts[j])
+        for c in range(values.shape[0]):
+            out[c] += w * values[c, i]

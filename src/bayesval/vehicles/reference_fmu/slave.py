@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from bayesval.vehicles.fmu_export import SlaveCore
+from bayesval.vehicles.integration import lagrange_nb
 from bayesval.vehicles.outputs import AXLES
 from bayesval.vehicles.reference.layout import (
     A_FZ,
@@ -95,10 +96,14 @@ class TruckReferenceSlave(SlaveCore):
         self.steer = value
         self._stale = not self._failed
 
-    def _output(self, name: str) -> float:
+    def _refresh(self) -> None:
+        """The outputs at the inputs last set, if they changed since the outputs were computed."""
         if self._stale:
             self._stale = False
             self._observe(np.full(1, float(self.steer)))
+
+    def _output(self, name: str) -> float:
+        self._refresh()
         return self._y[name]
 
     # ------------------------------------------------------------------------------ FMI calls
@@ -112,7 +117,11 @@ class TruckReferenceSlave(SlaveCore):
         self._model = model
         self._p = np.ascontiguousarray(P[0])
         self._x = model.initial_state(P, float(self.vx_target))[0].copy()
-        self._history: list[tuple[float, float]] = []
+        points = max(0, min(int(self.input_order), 3)) + 1
+        self._ht = np.zeros(points)          # the last self._m communication points [s] …
+        self._hu = np.zeros((1, points))     # … and the steer angles there [rad]
+        self._m = 0
+        self._steer_half = np.zeros(3)
         self._out = np.empty((N_OUT, 1, 2))
         self._events = np.full((1, N_EVENTS), -1, np.int64)
         self._failed = False
@@ -137,25 +146,21 @@ class TruckReferenceSlave(SlaveCore):
     def _stage_steer(self, t: float, h: float) -> np.ndarray:
         """δ at t, t + h/2, t + h: the value at t and its Lagrange extrapolation through the last
         ``input_order + 1`` communication points."""
-        u = float(self.steer)
-        if self._history and self._history[-1][0] == t:
-            self._history[-1] = (t, u)
-        else:
-            self._history.append((t, u))
-        del self._history[:-(max(0, min(int(self.input_order), 3)) + 1)]
-        ts = [p[0] for p in self._history]
-        us = [p[1] for p in self._history]
-        out = [u]
-        for target in (t + 0.5 * h, t + h):
-            value = 0.0
-            for i, ui in enumerate(us):
-                w = 1.0
-                for j, tj in enumerate(ts):
-                    if j != i:
-                        w *= (target - tj) / (ts[i] - tj)
-                value += w * ui
-            out.append(value)
-        return np.array(out)
+        ts, us, m = self._ht, self._hu, self._m
+        if m and ts[m - 1] == t:   # the same communication point: its new value
+            m -= 1
+        elif m == ts.size:
+            ts[:-1] = ts[1:]
+            us[0, :-1] = us[0, 1:]
+            m -= 1
+        ts[m] = t
+        us[0, m] = float(self.steer)
+        self._m = m = m + 1
+        out = self._steer_half
+        out[0] = us[0, m - 1]
+        lagrange_nb(ts, us, m, t + 0.5 * h, out[1:2])
+        lagrange_nb(ts, us, m, t + h, out[2:3])
+        return out
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._failed:

@@ -29,6 +29,7 @@ from numba import njit
 
 from bayesval.errors import ParameterError
 from bayesval.vehicles.fmu_export import SlaveCore
+from bayesval.vehicles.integration import lagrange_nb
 from bayesval.vehicles.outputs import AXLES, VARIABLES
 from bayesval.vehicles.params import AbstractParams
 from bayesval.vehicles.single_track import (
@@ -57,20 +58,6 @@ def _unit(name: str) -> str:
 
 
 @njit(cache=True, error_model="numpy")
-def _lagrange_nb(ts: np.ndarray, values: np.ndarray, m: int, target: float, out: np.ndarray) -> None:
-    """``out`` (channel,) = the Lagrange polynomial through the ``m`` points ``ts[:m]``,
-    ``values[:, :m]`` (channel, point), at ``target``."""
-    out[:] = 0.0
-    for i in range(m):
-        w = 1.0
-        for j in range(m):
-            if j != i:
-                w *= (target - ts[j]) / (ts[i] - ts[j])
-        for c in range(values.shape[0]):
-            out[c] += w * values[c, i]
-
-
-@njit(cache=True, error_model="numpy")
 def stage_inputs_nb(ts, values, m, t, h, u, steer, vx, dvx, fz, ahead, ahead2):
     """Push the inputs ``u`` (INPUTS order) at ``t`` [s] onto the history ``ts`` (k,), ``values``
     (len(INPUTS), k) of ``m`` points (a point at the same time is replaced; the oldest drops out) and
@@ -93,8 +80,8 @@ def stage_inputs_nb(ts, values, m, t, h, u, steer, vx, dvx, fz, ahead, ahead2):
     step = h if h > 0 else (ts[m - 1] - ts[m - 2] if m > 1 else 0.0)
     prev = next_ = this = 0.0   # slopes of vx1 over the previous, this and the next interval
     if step > 0.0:
-        _lagrange_nb(ts, values, m, t + step, ahead)
-        _lagrange_nb(ts, values, m, t + 2.0 * step, ahead2)
+        lagrange_nb(ts, values, m, t + step, ahead)
+        lagrange_nb(ts, values, m, t + 2.0 * step, ahead2)
         this = (ahead[1] - u[1]) / step
         next_ = (ahead2[1] - ahead[1]) / step
         prev = (u[1] - values[1, m - 2]) / (t - ts[m - 2]) if m > 1 else this
@@ -104,7 +91,7 @@ def stage_inputs_nb(ts, values, m, t, h, u, steer, vx, dvx, fz, ahead, ahead2):
     for c in range(5):
         fz[c, 0] = u[2 + c]
     if h > 0.0:
-        _lagrange_nb(ts, values[:1], m, t + 0.5 * h, ahead2)
+        lagrange_nb(ts, values[:1], m, t + 0.5 * h, ahead2)
         steer[1] = ahead2[0]
         steer[2] = ahead[0]
         vx[1] = 0.5 * (u[1] + ahead[1])
@@ -158,10 +145,14 @@ class SingleTrackSlave(SlaveCore):
         setattr(self, name, value)
         self._stale = not self._failed
 
-    def _output(self, name: str) -> float:
+    def _refresh(self) -> None:
+        """The outputs at the inputs last set, if they changed since the outputs were computed."""
         if self._stale:
             self._stale = False
             self._observe(self._t, 0.0)
+
+    def _output(self, name: str) -> float:
+        self._refresh()
         return self._y[name]
 
     # ------------------------------------------------------------------------------ FMI calls
