@@ -612,8 +612,8 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] |
     ``run`` is a (sample, time) Dataset of :mod:`bayesval.vehicles.outputs`; ``manoeuvre`` supplies
     the plateau window of the final value M_f. Failed samples (``run.failed``) give NaN.
     ``keys`` restricts the result to those metric keys (unknown ones are left out), computing only
-    what they need; ``None`` gives every key (:data:`ALL_KEYS`). ``outline`` is the body the PBS metrics trace (default: :class:`BodyOutline`'s
-    defaults).
+    what they need; ``None`` gives every key (:data:`ALL_KEYS`). ``outline`` is the body the PBS
+    metrics trace (default: :class:`BodyOutline`'s defaults).
     """
     wanted = set(ALL_KEYS if keys is None else keys)
     t = run["time"].values
