@@ -30,7 +30,7 @@ from numba import njit
 from bayesval.errors import ParameterError
 from bayesval.vehicles.fmu_export import SlaveCore
 from bayesval.vehicles.integration import lagrange_nb
-from bayesval.vehicles.outputs import AXLES, VARIABLES
+from bayesval.vehicles.outputs import AXLES, OPTIONAL_VARIABLES, VARIABLES
 from bayesval.vehicles.params import AbstractParams
 from bayesval.vehicles.single_track import (
     _FAIL_REASONS,
@@ -134,7 +134,7 @@ class SingleTrackSlave(SlaveCore):
                           setter=lambda value, name=name: self._set_input(name, value))
         self._y = dict.fromkeys(OUTPUTS, 0.0)
         for name in OUTPUTS:
-            unit, text = VARIABLES[name]
+            unit, text = {**VARIABLES, **OPTIONAL_VARIABLES}[name]
             self.add_real(name, "output", "continuous", unit=unit, description=text,
                           getter=lambda name=name: self._output(name))
         self._stale = False
