@@ -121,11 +121,28 @@ def test_cubic_midpoints_are_exact_for_cubics():
     np.testing.assert_allclose(stage[0, [1, -2]], f(mid[[0, -1]]), rtol=0, atol=1e-3)
 
 
-def test_transient_offtracking_is_the_rear_overshoot_beyond_the_final_front_position():
-    yf = np.array([[0.0, 1.0, 3.0, 3.5, 3.5], [0.0, -1.0, -3.0, -3.5, -3.5]])
-    yr = np.array([[0.0, 0.5, 2.0, 3.8, 3.6], [0.0, -0.5, -2.0, -3.7, -3.5]])
-    np.testing.assert_allclose(transient_offtracking(yf, yr), [0.3, 0.2])
-    np.testing.assert_array_equal(transient_offtracking(yf, 0.5 * yr), [0.0, 0.0])
+def test_transient_offtracking_is_how_far_the_rear_tracks_outside_the_fronts_path():
+    x = np.linspace(0.0, 100.0, 1001)
+    yf = 3.5 * 0.5 * (1.0 - np.cos(np.pi * np.clip((x - 20.0) / 60.0, 0.0, 1.0)))   # a lane change
+    bump = 0.3 * np.exp(-((x - 85.0) / 4.0) ** 2)                                 # 0.3 m outside, at x = 85
+    # the rear point 10 m behind on the same path but 0.3 m outside it at x = 85: the path's own
+    # shape is no off-tracking, only the bump is
+    xr, yr = x - 10.0, np.interp(x - 10.0, x, yf) + np.interp(x - 10.0, x, bump)
+    got = transient_offtracking(x[None], yf[None], xr[None], yr[None])
+    np.testing.assert_allclose(got, [0.3], rtol=1e-3)
+    # mirrored (a lane change to the right): the same; the rear inside the path: 0
+    np.testing.assert_allclose(transient_offtracking(x[None], -yf[None], xr[None], -yr[None]), got)
+    inside = np.interp(x - 10.0, x, yf) - np.interp(x - 10.0, x, bump)
+    np.testing.assert_array_equal(transient_offtracking(x[None], yf[None], xr[None], inside[None]), [0.0])
+    # a steer axle drifting laterally after the lane change, the rear on its path: no off-tracking,
+    # where an overshoot beyond its final position would count the drift
+    drift = yf - 0.01 * np.maximum(x - 80.0, 0.0)
+    on_path = np.interp(x - 10.0, x, drift)
+    np.testing.assert_allclose(transient_offtracking(x[None], drift[None], xr[None], on_path[None]), [0.0],
+                               atol=1e-12)
+    assert np.max(on_path - drift[-1]) > 0.1
+    # a front point that does not move forward: no trace as a function of x
+    assert np.isnan(transient_offtracking(x[None, ::-1], yf[None], xr[None], yr[None])[0])
 
 
 def test_steady_offtracking_of_concentric_circles():

@@ -41,9 +41,14 @@ reached) they are NaN.
 Off-tracking keys of the PBS high-speed standards (:data:`PBS_HIGH_SPEED_KEYS`), from the paths of the steer
 axle's midpoint (``x/y_front_axle``) and the rearmost axle's midpoint (``x/y_rear_axle``):
 - ``high_speed_transient_offtracking`` [m]: in a lane change (:class:`bayesval.manoeuvres.LaneChange`),
-  the largest lateral (ground y) overshoot of the rearmost axle beyond the steer axle's final lateral
-  position, max_t s · (y_r(t) − y_f(t_end)) with s the sign of the lane change y_f(t_end) − y_f(0);
-  0 when the rearmost axle never passes it.
+  how far the rearmost axle tracks outside the steer axle's path (PBS: the lateral distance the last
+  axle tracks outside the path of the steer axle): max_t s · (y_r(t) − Y_f(x_r(t))), Y_f(x) the steer
+  axle's lateral position along its trace and s the sign of the lane change y_f(t_end) − y_f(0); 0
+  when the rearmost axle never passes it. Where the steer axle ends the lane change straight at its
+  final offset this is PBS's overshoot beyond that offset; measured against the steer axle's own path
+  it stays an off-tracking where a model replaying another's steer drifts laterally (an abstract
+  model fed the reference's steer ends 0.3-1.2 m short of the lane: measured against its final
+  position that drift would count as an overshoot of 0.4-1.0 m, against 0.16-0.18 m along its path).
 - ``high_speed_steady_offtracking`` [m]: in a steady high-speed turn, the offset of the rearmost axle
   from the steer axle's traced path (the distance of ``max_offtracking``'s path, lead-in included),
   positive when the rearmost axle runs outside it (the PBS sign: at speed the semitrailer drifts
@@ -459,14 +464,22 @@ def swept_path_width(paths: OutlinePaths) -> np.ndarray:
     return out
 
 
-def transient_offtracking(yf: np.ndarray, yr: np.ndarray) -> np.ndarray:
-    """High-speed transient off-tracking [m] per row: max_t s · (yr(t) − yf[-1]), s = sign(yf[-1] −
-    yf[0]) the direction of the lane change, at least 0 (module docstring)."""
-    yf = np.asarray(yf, dtype=float)
-    yr = np.asarray(yr, dtype=float)
-    final = yf[:, -1:]
-    side = np.where(final >= yf[:, :1], 1.0, -1.0)
-    return np.maximum(np.max(side * (yr - final), axis=-1), 0.0)
+def transient_offtracking(xf: np.ndarray, yf: np.ndarray, xr: np.ndarray, yr: np.ndarray) -> np.ndarray:
+    """High-speed transient off-tracking [m] per row: how far the rear point (xr, yr) tracks outside
+    the path of the front point, max_t s · (yr(t) − Y_f(xr(t))), at least 0, with Y_f the front
+    point's lateral position as a function of ground x along its trace (linear between grid points,
+    its first and last values beyond them: the vehicle drove straight before and after) and
+    s = sign(yf[-1] − yf[0]) the direction of the lane change (module docstring). Where the front
+    point does not move forward all the time (x not increasing) the trace is not a function of x: NaN."""
+    xf, yf, xr, yr = (np.asarray(a, dtype=float) for a in (xf, yf, xr, yr))
+    out = np.full(xf.shape[0], np.nan)
+    for i in range(xf.shape[0]):
+        if not (np.all(np.isfinite(xf[i])) and np.all(np.isfinite(yf[i])) and np.all(np.diff(xf[i]) > 0)):
+            continue
+        side = 1.0 if yf[i, -1] >= yf[i, 0] else -1.0
+        trace = np.interp(xr[i], xf[i], yf[i])
+        out[i] = max(float(np.max(side * (yr[i] - trace))), 0.0)
+    return out
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -680,8 +693,9 @@ def compute_metrics(run: xr.Dataset, manoeuvre: Manoeuvre, keys: Iterable[str] |
             if "fy_11" in run else np.full(n, np.nan))
 
     if "high_speed_transient_offtracking" in wanted:
-        values["high_speed_transient_offtracking"] = transient_offtracking(run["y_front_axle"].values,
-                                                                           run["y_rear_axle"].values)
+        values["high_speed_transient_offtracking"] = transient_offtracking(
+            run["x_front_axle"].values, run["y_front_axle"].values, run["x_rear_axle"].values,
+            run["y_rear_axle"].values)
     if "high_speed_steady_offtracking" in wanted:
         values["high_speed_steady_offtracking"] = steady_offtracking(
             run["x_front_axle"].values, run["y_front_axle"].values, run["x_rear_axle"].values,
