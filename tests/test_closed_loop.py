@@ -165,7 +165,9 @@ def test_closed_loop_manoeuvres_of_the_suite_give_finite_differences():
     results = run_chunk(study, 0, 3).results
     for key in ("lane-change/high_speed_transient_offtracking",
                 "constant-steer/high_speed_steady_offtracking",
-                "pbs-low-speed-turn/peak_low_speed_offtracking"):
+                "pbs-low-speed-turn/peak_low_speed_offtracking", "pbs-low-speed-turn/swept_path_width",
+                "pbs-low-speed-turn/frontal_swing", "pbs-low-speed-turn/tail_swing",
+                "pbs-low-speed-turn/steer_tyre_friction_demand"):
         d = results["d"].sel(metric=key).values
         assert np.all(np.isfinite(d)), key
         assert np.all(np.isfinite(results["x_I"].sel(metric=key).values)), key

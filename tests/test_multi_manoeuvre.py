@@ -38,7 +38,10 @@ def test_suite_study_names_metrics_by_manoeuvre():
                                  "steady-circle/understeer_gradient_tractor", "pulse-steer/yaw_damping_ratio",
                                  "lane-change/high_speed_transient_offtracking",
                                  "constant-steer/high_speed_steady_offtracking",
-                                 "pbs-low-speed-turn/peak_low_speed_offtracking")
+                                 "pbs-low-speed-turn/peak_low_speed_offtracking",
+                                 "pbs-low-speed-turn/swept_path_width", "pbs-low-speed-turn/frontal_swing",
+                                 "pbs-low-speed-turn/tail_swing",
+                                 "pbs-low-speed-turn/steer_tyre_friction_demand")
     assert study.epsilon["steady-circle/understeer_gradient_tractor"] == 0.10
     assert [p for p, _, _ in study.manoeuvre_runs] == ["single-sine/", "steady-circle/", "pulse-steer/",
                                                        "lane-change/", "constant-steer/",

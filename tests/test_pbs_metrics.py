@@ -307,3 +307,25 @@ def test_bayesval_metrics_lists_the_pbs_metrics_and_takes_an_outline(tmp_path):
     assert longer["tail_swing"] == values["tail_swing"]
     res = runner.invoke(app, ["metrics", str(path), "--outline", "nose=1"])
     assert res.exit_code != 0 and "nose" in res.output and "--outline" in res.output
+
+
+def test_the_swept_path_on_sampled_times_is_the_one_on_every_time():
+    """The side is taken at the times between which none of its points moves more than 0.1 m; against
+    every time step of the reference's closed-loop PBS turn (all 220 000 side points of a run) the
+    width differs by less than a millimetre."""
+    from bayesval.manoeuvres import make_manoeuvre
+    from bayesval.metrics import max_path_distance, swept_path_width
+    from bayesval.vehicles.outline import outline_paths
+
+    man = make_manoeuvre("pbs-low-speed-turn")
+    run = ReferenceModel().simulate({"payload_fraction": np.array([0.0, 1.0])}, man, 0.01)
+    names = ("yaw_rate1", "articulation", "x_front_axle", "y_front_axle", "x_rear_axle", "y_rear_axle")
+    p = outline_paths(run["time"].values, {k: run[k].values for k in names}, BodyOutline())
+    c2, s2 = np.cos(p.psi2)[:, :, None], np.sin(p.psi2)[:, :, None]
+    qx = (p.inner_base_x[:, :, None] + p.side_s[:, None, :] * c2).reshape(2, -1)
+    qy = (p.inner_base_y[:, :, None] + p.side_s[:, None, :] * s2).reshape(2, -1)
+    reach = 2.0 * np.max(np.hypot(qx[:, :61] - p.front_x[:, :1], qy[:, :61] - p.front_y[:, :1]), axis=-1)
+    every = max_path_distance(p.front_x, p.front_y, qx, qy, p.e1_start * reach[:, None])
+    got = swept_path_width(p)
+    assert np.all(np.abs(got - every) < 1e-3) and np.all(got <= every + 1e-12)
+    assert 5.5 < got.min() and got.max() < 6.5

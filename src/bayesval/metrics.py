@@ -68,8 +68,9 @@ points, extended backwards along the initial tractor axis (the vehicle drove str
   outermost point of the combination in a low-speed turn. In a steady turn about O this is
   R_corner − (R_r − w2/2): the corner's radius less that of the inner side at the semitrailer's
   axle (the point of the side nearest O); while driving straight it is (w1 + w2)/2. The side is
-  sampled at most 0.2 m apart (s = 0 at the rearmost axle included), which can miss the innermost
-  point by at most (0.1 m)²/(2ρ), 1 mm at a radius ρ = 5 m of the inner side.
+  sampled at most 0.2 m apart (s = 0 at the rearmost axle included), and in time so that none of its
+  points moves more than 0.1 m between two samples (the first and last times included), which can
+  miss the innermost point by at most (0.1 m)²/(2ρ), 1 mm at a radius ρ = 5 m of the inner side.
 - ``frontal_swing`` [m]: the largest distance of the tractor's front outer corner from the path of the
   steer axle's outer wheel (the wheel's path also extended past its end along the final tractor
   axis); straight running gives (w1 − steer_track)/2, a steady turn R_corner − R_wheel.
@@ -92,7 +93,7 @@ import xarray as xr
 from numba import njit, prange
 
 from bayesval.manoeuvres import Manoeuvre
-from bayesval.vehicles.outline import BodyOutline, OutlinePaths, outline_paths
+from bayesval.vehicles.outline import SIDE_SPACING, BodyOutline, OutlinePaths, outline_paths
 
 #: the eight metrics of the thesis, in the order of Table 5.4.
 METRIC_KEYS: tuple[str, ...] = (
@@ -123,9 +124,6 @@ STANDARD_KEYS: tuple[str, ...] = ("rearward_amplification_yaw_rate", "yaw_dampin
 #: needs; without them the metric is NaN, and a study asking for it of a reference whose runs lack
 #: them is an error (:func:`missing_variables`)
 REQUIRES: dict[str, tuple[str, ...]] = {"steer_tyre_friction_demand": ("fy_11",)}
-
-#: samples whose swept-path queries are built at once (~60 side points × time steps each)
-_BLOCK = 16
 
 #: the metrics that trace the body outline
 _OUTLINE_KEYS = frozenset(("swept_path_width", "frontal_swing", "tail_swing"))
@@ -365,8 +363,13 @@ def _max_distance_one(px, py, s, qx, qy):
             dj = dn
         bound[q] = np.sqrt(dj)
         seg[q] = j
-    best = 0.0
-    for q in np.argsort(-bound):  # exact distances never exceed their bound: stop at the first bound <= best
+    # the query of the largest bound first: its exact distance leaves only the few queries whose bound
+    # exceeds it, which are then taken in decreasing order of bound (sorting all would cost more than
+    # the search itself on the ~10^5 queries of a swept path)
+    top = np.argmax(bound)
+    best, _ = _distance_to_path(px, py, s, qx[top], qy[top], seg[top])
+    rest = np.flatnonzero(bound > best)
+    for q in rest[np.argsort(-bound[rest])]:  # exact distances never exceed their bound
         if bound[q] <= best:
             break
         d, _ = _distance_to_path(px, py, s, qx[q], qy[q], seg[q])
@@ -375,43 +378,73 @@ def _max_distance_one(px, py, s, qx, qy):
     return best
 
 
+@njit(cache=True, error_model="numpy")
+def _polyline(xf, yf, lead_in, lead_out):
+    """The polyline (px, py) through the points (xf, yf), extended by a straight lead-in that ends at
+    its first vertex, from (xf, yf)[0] − lead_in, and, where lead_out is not 0, a lead-out from its last
+    vertex to (xf, yf)[−1] + lead_out; with its arc length s."""
+    n_t = xf.size
+    has_out = lead_out[0] != 0.0 or lead_out[1] != 0.0
+    m = n_t + 1 + (1 if has_out else 0)
+    px = np.empty(m)
+    py = np.empty(m)
+    px[0] = xf[0] - lead_in[0]
+    py[0] = yf[0] - lead_in[1]
+    px[1:n_t + 1] = xf
+    py[1:n_t + 1] = yf
+    if has_out:
+        px[m - 1] = xf[n_t - 1] + lead_out[0]
+        py[m - 1] = yf[n_t - 1] + lead_out[1]
+    s = np.empty(m)
+    s[0] = 0.0
+    for k in range(1, m):
+        s[k] = s[k - 1] + np.sqrt((px[k] - px[k - 1]) ** 2 + (py[k] - py[k - 1]) ** 2)
+    return px, py, s
+
+
+@njit(cache=True, error_model="numpy")
+def _all_finite(a, i):
+    for k in range(a.shape[1]):
+        if not np.isfinite(a[i, k]):
+            return False
+    return True
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def _max_distance(xf, yf, xr, yr, lead_in, lead_out, out):
     """Per row i: the largest distance of the query points (xr, yr)[i] from the polyline (xf, yf)[i]
-    extended by a straight lead-in that ends at its first vertex, from (xf, yf)[i, 0] − lead_in[i],
-    and, where lead_out[i] is not 0, a lead-out from its last vertex to (xf, yf)[i, −1] + lead_out[i].
+    extended by :func:`_polyline`'s lead-in ``lead_in[i]`` and lead-out ``lead_out[i]``.
     NaN where any coordinate is not finite."""
-    n = xf.shape[0]
-    for i in prange(n):
-        ok = True
-        for k in range(xf.shape[1]):
-            if not (np.isfinite(xf[i, k]) and np.isfinite(yf[i, k])):
-                ok = False
-                break
-        for k in range(xr.shape[1]):
-            if not (np.isfinite(xr[i, k]) and np.isfinite(yr[i, k])):
-                ok = False
-                break
-        if not ok:
+    for i in prange(xf.shape[0]):
+        if not (_all_finite(xf, i) and _all_finite(yf, i) and _all_finite(xr, i) and _all_finite(yr, i)):
             out[i] = np.nan
             continue
-        n_t = xf.shape[1]
-        has_out = lead_out[i, 0] != 0.0 or lead_out[i, 1] != 0.0
-        m = n_t + 1 + (1 if has_out else 0)
-        px = np.empty(m)
-        py = np.empty(m)
-        px[0] = xf[i, 0] - lead_in[i, 0]
-        py[0] = yf[i, 0] - lead_in[i, 1]
-        px[1:n_t + 1] = xf[i]
-        py[1:n_t + 1] = yf[i]
-        if has_out:
-            px[m - 1] = xf[i, n_t - 1] + lead_out[i, 0]
-            py[m - 1] = yf[i, n_t - 1] + lead_out[i, 1]
-        s = np.empty(m)
-        s[0] = 0.0
-        for k in range(1, m):
-            s[k] = s[k - 1] + np.sqrt((px[k] - px[k - 1]) ** 2 + (py[k] - py[k - 1]) ** 2)
+        px, py, s = _polyline(xf[i], yf[i], lead_in[i], lead_out[i])
         out[i] = _max_distance_one(px, py, s, xr[i], yr[i])
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _max_side_distance(xf, yf, bx, by, c2, s2, side_s, lead_in, out):
+    """Per row i: the largest distance of the points (bx, by)[i, k] + σ (c2, s2)[i, k] of a unit's side
+    (σ over ``side_s[i]``, at every time k) from the polyline (xf, yf)[i] with the lead-in ``lead_in[i]``.
+    The queries are made here, time by time with the side walked forth and back in turn, so that
+    consecutive ones lie close together (short local tracking). NaN where a coordinate is not finite."""
+    n_t = bx.shape[1]     # the side's times (they may be fewer than the path's points)
+    m = side_s.shape[1]
+    for i in prange(xf.shape[0]):
+        if not (_all_finite(xf, i) and _all_finite(yf, i) and _all_finite(bx, i) and _all_finite(by, i)
+                and _all_finite(c2, i) and _all_finite(s2, i)):
+            out[i] = np.nan
+            continue
+        px, py, s = _polyline(xf[i], yf[i], lead_in[i], np.zeros(2))
+        qx = np.empty(n_t * m)
+        qy = np.empty(n_t * m)
+        for k in range(n_t):
+            for j in range(m):
+                jj = j if k % 2 == 0 else m - 1 - j
+                qx[k * m + j] = bx[i, k] + side_s[i, jj] * c2[i, k]
+                qy[k * m + j] = by[i, k] + side_s[i, jj] * s2[i, k]
+        out[i] = _max_distance_one(px, py, s, qx, qy)
 
 
 def max_path_distance(xp: np.ndarray, yp: np.ndarray, xq: np.ndarray, yq: np.ndarray,
@@ -449,18 +482,23 @@ def swept_path_width(paths: OutlinePaths) -> np.ndarray:
     """Low-speed swept path width [m] per row: the largest distance of the semitrailer's inner side
     (at every time and every point from its rear end to the king pin) from the path of the tractor's
     front outer corner, the latter extended backwards along the initial tractor axis (module docstring)."""
-    n = paths.front_x.shape[0]
-    out = np.empty(n)
-    for start in range(0, n, _BLOCK):
-        rows = slice(start, min(start + _BLOCK, n))
-        qx, qy = paths.inner(rows)
-        lead = _lead(paths.e1_start[rows], paths.front_x[rows, 0], paths.front_y[rows, 0], qx[:, 0], qy[:, 0])
-        # time-major queries, the side walked forth and back in turn: consecutive ones lie close
-        # together, which keeps their local tracking short
-        qx[:, 1::2], qy[:, 1::2] = qx[:, 1::2, ::-1], qy[:, 1::2, ::-1]
-        k = qx.shape[0]
-        out[rows] = max_path_distance(paths.front_x[rows], paths.front_y[rows], qx.reshape(k, -1),
-                                      qy.reshape(k, -1), lead)
+    psi2, bx, by = paths.psi2, paths.inner_base_x, paths.inner_base_y
+    # the side at every `stride`-th time (and the last), so that no point of it moves more than
+    # SIDE_SPACING / 2 between two: the largest distance is missed by at most (0.05 m)²/(2ρ) as well
+    reach = np.max(np.abs(paths.side_s), axis=-1, initial=0.0)[:, None]
+    step = np.hypot(np.diff(bx), np.diff(by)) + reach * np.abs(np.diff(psi2))
+    largest = float(np.nanmax(step, initial=0.0)) if step.size else 0.0
+    stride = max(int(0.5 * SIDE_SPACING / largest), 1) if largest > 0 else 1
+    keep = np.unique(np.r_[np.arange(0, psi2.shape[1], stride), psi2.shape[1] - 1])
+    psi2, bx, by = psi2[:, keep], bx[:, keep], by[:, keep]
+    c2, s2 = np.cos(psi2), np.sin(psi2)
+    q0x = paths.inner_base_x[:, :1] + paths.side_s * c2[:, :1]     # the side at t = 0
+    q0y = paths.inner_base_y[:, :1] + paths.side_s * s2[:, :1]
+    lead = _lead(paths.e1_start, paths.front_x[:, 0], paths.front_y[:, 0], q0x, q0y)
+    arrs = [np.ascontiguousarray(a, dtype=float) for a in (paths.front_x, paths.front_y, bx, by, c2, s2,
+                                                            paths.side_s, lead)]
+    out = np.empty(paths.front_x.shape[0])
+    _max_side_distance(*arrs, out)
     return out
 
 

@@ -130,14 +130,6 @@ class OutlinePaths:
     side: np.ndarray
     psi2: np.ndarray
 
-    def inner(self, rows: slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
-        """The m points of the semitrailer's inner side at every time, (k, N, m) each, for ``rows``
-        (built per block of rows: a batch of long runs would need too much memory at once)."""
-        c2, s2 = np.cos(self.psi2[rows]), np.sin(self.psi2[rows])
-        s = self.side_s[rows][:, None, :]
-        return (self.inner_base_x[rows][:, :, None] + s * c2[:, :, None],
-                self.inner_base_y[rows][:, :, None] + s * s2[:, :, None])
-
 
 def outline_paths(t: np.ndarray, run_vars: dict[str, np.ndarray], outline: BodyOutline) -> OutlinePaths:
     """The paths of the outline's points (module docstring) from a run's ``yaw_rate1``,
