@@ -1,4 +1,4 @@
-"""The ISO/PBS suite study (``bayesval/studies/iso_pbs_suite.toml``: 3 manoeuvres × 3 test cases)
+"""The ISO/PBS suite study (``bayesval/studies/iso_pbs_suite.toml``: 6 manoeuvres × 3 test cases)
 end to end (``bayesval run``: campaign, analysis, report) against the default single-manoeuvre study
 in the same run, each in a fresh process; reported as the ratio of their wall times (the machine is
 shared, so absolute seconds are only indicative; target for the suite ≤ 60 s).

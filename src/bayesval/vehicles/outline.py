@@ -81,7 +81,12 @@ def unit_headings(t: np.ndarray, yaw_rate1: np.ndarray, articulation: np.ndarray
     """(ψ1, ψ2) [rad], (n, N): ψ1 = ∫ ψ̇1 dt from ψ1(0) = 0 by the cumulative Simpson rule on the grid
     ``t`` [s], ψ2 = ψ1 − φ (module docstring). NaN from the first NaN of ``yaw_rate1`` on."""
     r = np.atleast_2d(np.asarray(yaw_rate1, dtype=float))
-    psi1 = cumulative_simpson(r, x=np.asarray(t, dtype=float), axis=-1, initial=0.0)
+    t = np.asarray(t, dtype=float)
+    h = np.diff(t)
+    uniform = h.size > 0 and np.allclose(h, h[0], rtol=1e-9, atol=0.0)
+    # a uniform grid takes scipy's equal-interval rule: the same integral, several times faster
+    psi1 = (cumulative_simpson(r, dx=float(h[0]), axis=-1, initial=0.0) if uniform
+            else cumulative_simpson(r, x=t, axis=-1, initial=0.0))
     return psi1, psi1 - np.atleast_2d(np.asarray(articulation, dtype=float))
 
 
