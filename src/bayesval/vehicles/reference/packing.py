@@ -185,6 +185,21 @@ def parameter_rows(p: ReferenceParams, lky: np.ndarray, s: dict[str, np.ndarray]
 
 
 
+def _preview_mean(x: np.ndarray, y: np.ndarray, values: np.ndarray, length: float) -> np.ndarray:
+    """``values`` along the polyline (x, y) averaged over the arc length ``length`` [m] centred on each
+    point (held at the end values beyond the path's ends)."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    if length <= 0 or s[-1] <= 0:
+        return values
+    area = np.concatenate([[0.0], np.cumsum(0.5 * (values[1:] + values[:-1]) * np.diff(s))])
+
+    def integral(at: np.ndarray) -> np.ndarray:   # ∫_0^at values ds, the end values held beyond the ends
+        inside = np.interp(np.clip(at, 0.0, s[-1]), s, area)
+        return inside + np.minimum(at, 0.0) * values[0] + np.maximum(at - s[-1], 0.0) * values[-1]
+
+    return (integral(s + 0.5 * length) - integral(s - 0.5 * length)) / length
+
+
 def driver_inputs(params, manoeuvre) -> tuple[np.ndarray, np.ndarray]:
     """The ``path`` (4, n) and the driver's parameters (layout ``D_*``, after the geometry in ``geo``)
     of a closed-loop run of a :class:`bayesval.manoeuvres.PathFollowing` manoeuvre: the target path
@@ -193,7 +208,11 @@ def driver_inputs(params, manoeuvre) -> tuple[np.ndarray, np.ndarray]:
     steer of its curvature κ: the kinematic (Ackermann) road-wheel angle δ_ff = sign(κ) atan(L1 / R_d)
     at which the tracked point runs on radius 1/|κ|, with L1 = l11 + l12 and
     R_d = √(1/κ² − L1²) + sign(κ) · offset the drive axle's radius (offset: the tracked point's
-    distance left of the steer axle's midpoint)."""
+    distance left of the steer axle's midpoint). δ_ff is then averaged over the preview distance
+    l_p = max(preview_min, preview_time · speed) centred on each path point: a step of curvature (where
+    an arc starts or ends) becomes a steer ramp over l_p (about 1 s at 5 km/h), as a driver turns the
+    wheel, instead of a step of several rad/s that no steering system makes and whose tyre-force
+    transient would dominate the steer-tyre friction demand."""
     x, y, theta, kappa = (np.asarray(a, dtype=float) for a in manoeuvre.path())
     offset = manoeuvre.tracked_side * 0.5 * params.track11
     wheelbase = params.l11 + params.l12
@@ -201,7 +220,8 @@ def driver_inputs(params, manoeuvre) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(divide="ignore"):
         radius = np.where(kappa != 0.0, 1.0 / np.abs(kappa), np.inf)
     drive_radius = np.sqrt(np.maximum(radius**2 - wheelbase**2, 0.0)) + sign * offset
-    ff = np.where(kappa != 0.0, sign * np.arctan2(wheelbase, drive_radius), 0.0)
+    ff = _preview_mean(x, y, np.where(kappa != 0.0, sign * np.arctan2(wheelbase, drive_radius), 0.0),
+                       max(manoeuvre.preview_min, manoeuvre.preview_time * float(manoeuvre.speed)))
     driver = np.zeros(D_MAX_STEER + 1 - D_PREVIEW_TIME)
     driver[np.array([D_PREVIEW_TIME, D_PREVIEW_MIN, D_KP, D_KI, D_OFFSET, D_MAX_STEER]) - D_PREVIEW_TIME] = (
         manoeuvre.preview_time, manoeuvre.preview_min, manoeuvre.kp, manoeuvre.ki, offset,
