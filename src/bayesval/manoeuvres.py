@@ -369,8 +369,9 @@ class PathFollowing(Manoeuvre):
     the tracked point's direction of travel), steer δ = δ_ff(κ) + kp · a + ki ∫ a dt, limited to
     ±max_steer; δ_ff is the kinematic (Ackermann) steer of the path's curvature at the nearest path
     point, averaged over the preview distance at the test speed (a curvature step becomes a steer
-    ramp; :func:`bayesval.vehicles.reference.packing.driver_inputs`). Sources: MacAdam (1981), "Application of an optimal preview control for simulation of
-    closed-loop automobile driving", IEEE Trans. SMC 11(6) (the single-point preview); Hoffmann,
+    ramp; :func:`bayesval.vehicles.reference.packing.driver_inputs`). Sources: MacAdam (1981),
+    "Application of an optimal preview control for simulation of closed-loop automobile driving",
+    IEEE Trans. SMC 11(6) (the single-point preview); Hoffmann,
     Tomlin, Montemerlo & Thrun (2007), "Autonomous automobile trajectory tracking for off-road
     driving", ACC (the aim point θ + atan(e / l_p) of the Stanley controller). The integral part makes
     the steady state exact: on a straight line or a circle the tracked point ends on the path
