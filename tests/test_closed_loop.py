@@ -84,7 +84,7 @@ def test_low_speed_offtracking_approaches_the_kinematic_closed_form():
     got = compute_metrics(run, man, keys=["peak_low_speed_offtracking"])
     got = got["peak_low_speed_offtracking"].values
     # the reference's tyres slip (the tridem scrubs in the turn, so the semitrailer does not turn
-    # exactly about the tridem's centre): 1.6-2.3 % above the kinematic value, within 3 %
+    # exactly about the tridem's centre): 1.5-2.3 % above the kinematic value, within 3 %
     np.testing.assert_allclose(got, closed_form, rtol=0.03)
     assert np.all(got > closed_form)
 

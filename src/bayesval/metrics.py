@@ -47,8 +47,8 @@ axle's midpoint (``x/y_front_axle``) and the rearmost axle's midpoint (``x/y_rea
   when the rearmost axle never passes it. Where the steer axle ends the lane change straight at its
   final offset this is PBS's overshoot beyond that offset; measured against the steer axle's own path
   it stays an off-tracking where a model replaying another's steer drifts laterally (an abstract
-  model fed the reference's steer ends 0.3-1.2 m short of the lane: measured against its final
-  position that drift would count as an overshoot of 0.4-1.0 m, against 0.16-0.18 m along its path).
+  model fed the reference's steer ends 0.2-1.2 m short of the lane: measured against its final
+  position that drift would count as an overshoot of 0.4-0.9 m, against 0.16-0.19 m along its path).
 - ``high_speed_steady_offtracking`` [m]: in a steady high-speed turn, the offset of the rearmost axle
   from the steer axle's traced path (the distance of ``max_offtracking``'s path, lead-in included),
   positive when the rearmost axle runs outside it (the PBS sign: at speed the semitrailer drifts
