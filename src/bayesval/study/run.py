@@ -56,13 +56,6 @@ def preload_analysis() -> None:
     import bayesval.report.figures  # noqa: F401
 
 
-def resampled_note(campaign) -> str:
-    """What the report says of recorded reference runs resampled onto the study's grid."""
-    from bayesval.campaign.recorded import resampled_note as note
-
-    return note(campaign)
-
-
 def outside_validity(campaign) -> dict[str, int] | None:
     """Samples whose reference run left the model's validity envelope, per condition (None for a
     reference model that does not report it)."""
@@ -169,7 +162,7 @@ def run_study(
         default study, timed as ``validity_domain``); with several uncertain parameters, the valid
         shares of a Gaussian-process metamodel (:mod:`bayesval.study.validity_metamodel`).
     """
-    from bayesval.campaign import load_study, run_campaign
+    from bayesval.campaign import load_study, recorded, run_campaign
 
     if not (options is None or isinstance(options, AnalysisOptions)):
         raise ParameterError("options", type(options).__name__, "must be a bayesval.study.AnalysisOptions")
@@ -221,7 +214,7 @@ def run_study(
             samples={n: np.asarray(campaign[n].values, dtype=float) for n in info.uncertain if n in campaign},
             outside_validity=outside_validity(campaign),
             outside_validity_handling=study.spec.differences.outside_validity,
-            resampled=resampled_note(campaign),
+            resampled=recorded.resampled_note(campaign),
             calibration=record,
             out_dir=out,
             metadata={
