@@ -530,8 +530,7 @@ class Study:
             from bayesval import metrics as metrics_module
         except ImportError:  # metrics module not installed: checked when the campaign runs
             return
-        known = tuple(key for group in ("METRIC_KEYS", "EXTRA_KEYS", "STANDARD_KEYS", "PBS_KEYS")
-                      for key in getattr(metrics_module, group, ()))
+        known = metrics_module.ALL_KEYS
         blocks = ([(("manoeuvres", i, "metrics"), m.metrics) for i, m in enumerate(self.spec.manoeuvres)]
                   or [(("metrics",), self.spec.metrics)])
         for path, metrics in blocks:
